@@ -103,21 +103,34 @@ def _sample(a: np.ndarray, t_frames: np.ndarray) -> np.ndarray:
     return (1 - w) * a[i0] + w * a[i1]
 
 
-def take_windows(take: Take) -> dict[str, np.ndarray]:
-    """The windows of one take, as arrays (see the module docstring)."""
+def _window_samples(take: Take) -> tuple[np.ndarray, np.ndarray]:
+    """Fractional frame indices (N, 20) of every window's samples, and the windows' start frames;
+    a window must not touch an invalid frame anywhere between its first and last sample."""
     fps = take.fps
     span = (FRAMES - 1) * SAMPLE_S * fps  # frames between the first and the last sample
     starts = np.arange(0.0, take.num_frames - 1 - span + 1e-9, STEP_S * fps)
-    if len(starts) == 0 or not take.meta.has_object:
-        return {}
     idx = starts[:, None] + np.arange(FRAMES)[None, :] * SAMPLE_S * fps  # (N, 20) fractional
-    # A window must not touch an invalid frame anywhere between its first and last sample.
     bad = np.concatenate([[0], np.cumsum(~take.valid)])
     first, last = np.floor(idx[:, 0]).astype(int), np.ceil(idx[:, -1]).astype(int)
-    ok = bad[last + 1] - bad[first] == 0
-    idx, starts = idx[ok], starts[ok]
+    ok = bad[last + 1] - bad[first] == 0 if len(idx) else np.zeros(0, bool)
+    return idx[ok], starts[ok]
+
+
+def human_windows(take: Take) -> np.ndarray:
+    """The skeleton of every window, (N, 20, 21, 3): for takes without an object (CMU)."""
+    idx, _ = _window_samples(take)
+    human = _sample(take.skeleton.astype(np.float64), idx.ravel())
+    return human.reshape(len(idx), FRAMES, -1, 3).astype(np.float32)
+
+
+def take_windows(take: Take) -> dict[str, np.ndarray]:
+    """The windows of one take, as arrays (see the module docstring)."""
+    if not take.meta.has_object:
+        return {}
+    idx, starts = _window_samples(take)
     if len(idx) == 0:
         return {}
+    fps = take.fps
     flat = idx.ravel()
     human = _sample(take.skeleton.astype(np.float64), flat).reshape(len(idx), FRAMES, -1, 3)
     kp = _sample(take.object_keypoints.astype(np.float64), flat).reshape(len(idx), FRAMES, -1, 3)

@@ -20,6 +20,9 @@ def register(sub) -> None:
     d.add_argument("--json", action="store_true", help="print one JSON document")
     d.set_defaults(run=bench_descriptors)
     register_model(bsub)
+    from hogcn import bench_server
+
+    bench_server.register(bsub)
 
 
 def _best_of(repeats: int, fn) -> float:
@@ -106,58 +109,70 @@ def bench_model(args: argparse.Namespace) -> int:
     from hogcn.cli import emit
     from model.methods import Method
     from model.predictor import CHECKPOINTS, Predictor
+    from model.runtime import Backend, onnx_available, probe_inputs, runner
 
     folder = Path(args.checkpoints) if args.checkpoints else CHECKPOINTS
     # A dense matmul of the same precision, in the same run: what the machine can do at best.
     a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
     t_mm = min(_latency(lambda: a @ b, 10))
     peak_gflops = 2 * 1024**3 / (t_mm / 1e3) / 1e9
+    backends = [Backend.TORCH] + ([Backend.ONNX] if onnx_available() else [])
     rows = []
     for method in Method:
         path = folder / f"{method.value}.pt"
         if not method.learned or not path.is_file():
             continue
-        model = Predictor.load(method, path).model
+        model = Predictor.load(method, path, backend="torch").model
         params = sum(p.numel() for p in model.parameters())
-
-        def inputs(n):
-            return (
-                torch.randn(n, 3, 10, 21),
-                torch.randn(n, 3, 10, 12),
-                None,
-                torch.zeros(n, dtype=torch.long),
-            )
-
-        x1 = inputs(1)
-        with torch.inference_mode():
-            with FlopCounterMode(display=False) as counter:
-                model(*x1)
-            flops = counter.get_total_flops()
-            p50, p99 = _latency(lambda m=model, x=x1: m(*x), args.repeats)
+        x1 = probe_inputs(1)
+        with torch.inference_mode(), FlopCounterMode(display=False) as counter:
+            model(x1[0], x1[1], None, x1[2])
+        flops = counter.get_total_flops()
+        probe = probe_inputs(256)
+        reference = runner(model, Backend.TORCH)(*probe)
+        for backend in backends:
+            run = runner(model, backend)
+            p50, p99 = _latency(lambda r=run, x=x1: r(*x), args.repeats)
             throughput = {}
             for n in (32, 256):
-                xn = inputs(n)
-                t50, _ = _latency(lambda m=model, x=xn: m(*x), max(5, args.repeats // 10))
+                xn = probe_inputs(n)
+                t50, _ = _latency(lambda r=run, x=xn: r(*x), max(5, args.repeats // 10))
                 throughput[n] = n / (t50 / 1e3)
-        rows.append({
-            "method": method.value, "parameters": params, "mflops_per_window": round(flops / 1e6, 2),
-            "eager_fp32_p50_ms": round(p50, 3), "eager_fp32_p99_ms": round(p99, 3),
-            "windows_per_s_b32": round(throughput[32]), "windows_per_s_b256": round(throughput[256]),
-            "flops_fraction_of_matmul_b256": round(flops * throughput[256] / (peak_gflops * 1e9), 4),
-        })  # fmt: skip
+            out = run(*probe)
+            # Error added over eager fp32, as MPJPE (mean joint distance), mm.
+            added_h = float((out["human"] - reference["human"]).norm(dim=-1).mean()) * 1e3
+            added_d = float((out["delta"] - reference["delta"]).abs().max()) * 1e3
+            rows.append({
+                "method": method.value, "backend": backend.value, "parameters": params,
+                "mflops_per_window": round(flops / 1e6, 2),
+                "p50_ms_b1": round(p50, 3), "p99_ms_b1": round(p99, 3),
+                "windows_per_s_b32": round(throughput[32]), "windows_per_s_b256": round(throughput[256]),
+                "flops_fraction_of_matmul_b256": round(flops * throughput[256] / (peak_gflops * 1e9), 4),
+                "added_mpjpe_h_mm": round(added_h, 5), "added_delta_max_milli": round(added_d, 5),
+            })  # fmt: skip
     doc = {
         "matmul_gflops_fp32": round(peak_gflops, 1),
         "threads": torch.get_num_threads(),
+        "predictor_default_backend": runner_default(),
         "methods": rows,
     }
-    head = f"{'method':<14} {'params':>9} {'MFLOP/win':>10} {'p50 ms':>8} {'p99 ms':>8} {'win/s b32':>10} {'win/s b256':>11} {'of matmul':>10}"
+    head = (f"{'method':<14} {'backend':<7} {'params':>9} {'MFLOP/win':>10} {'p50 ms':>7} {'p99 ms':>7} "
+            f"{'win/s b32':>10} {'win/s b256':>11} {'of matmul':>10} {'+MPJPE-H mm':>12}")  # fmt: skip
     lines = [
-        f"dense fp32 matmul: {peak_gflops:.1f} GFLOP/s ({torch.get_num_threads()} threads); eager fp32 only",
+        f"dense fp32 matmul: {peak_gflops:.1f} GFLOP/s ({torch.get_num_threads()} threads); "
+        f"Predictor.load() uses {doc['predictor_default_backend']}",
         head,
     ]
     for r in rows:
-        lines.append(f"{r['method']:<14} {r['parameters']:>9,} {r['mflops_per_window']:>10} {r['eager_fp32_p50_ms']:>8} "
-                     f"{r['eager_fp32_p99_ms']:>8} {r['windows_per_s_b32']:>10,} {r['windows_per_s_b256']:>11,} "
-                     f"{r['flops_fraction_of_matmul_b256']:>10.1%}")  # fmt: skip
+        lines.append(f"{r['method']:<14} {r['backend']:<7} {r['parameters']:>9,} {r['mflops_per_window']:>10} "
+                     f"{r['p50_ms_b1']:>7} {r['p99_ms_b1']:>7} {r['windows_per_s_b32']:>10,} "
+                     f"{r['windows_per_s_b256']:>11,} {r['flops_fraction_of_matmul_b256']:>10.1%} "
+                     f"{r['added_mpjpe_h_mm']:>12.5f}")  # fmt: skip
     emit(doc, as_json=args.json, text="\n".join(lines))
     return 0
+
+
+def runner_default() -> str:
+    from model.runtime import Backend, onnx_available
+
+    return (Backend.ONNX if onnx_available() else Backend.TORCH).value

@@ -7,7 +7,7 @@ import os
 import sys
 from collections.abc import Sequence
 
-from hogcn import bench, cmd_data, cmd_descriptors, cmd_model
+from hogcn import bench, cmd_data, cmd_descriptors, cmd_model, cmd_serve
 
 
 class UsageError(Exception):
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmd_descriptors.register(sub)
     cmd_data.register(sub)
     cmd_model.register(sub)
+    cmd_serve.register(sub)
     bench.register(sub)
     return parser
 

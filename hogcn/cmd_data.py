@@ -158,9 +158,10 @@ def stats(args: argparse.Namespace) -> int:
     return 0
 
 
-def _default_real() -> list[Path]:
+def _default_real(pattern: str = "*.data") -> list[Path]:
+    """The real recordings beside the project (`../shared/data/real`), if any."""
     here = Path(__file__).resolve().parents[2] / "shared" / "data" / "real"
-    return sorted(here.glob("*.data"))
+    return sorted(here.glob(pattern))
 
 
 def _stats_table(doc: dict) -> str:

@@ -35,6 +35,13 @@ def register(sub) -> None:
     e.add_argument(
         "--real", type=Path, nargs="*", default=None, help="released .data takes (default: shared/)"
     )
+    e.add_argument(
+        "--human-only",
+        type=Path,
+        nargs="*",
+        default=None,
+        help="BVH takes without object (default: the CMU capture in shared/)",
+    )
     e.add_argument("--json", action="store_true", help="print one JSON document")
     e.set_defaults(run=evaluate)
 
@@ -68,6 +75,7 @@ def evaluate(args: argparse.Namespace) -> int:
     from model.evaluate import evaluate as run
 
     real = args.real if args.real is not None else _default_real()
-    doc = run(args.checkpoints, args.data, args.out, real=real)
+    human_only = args.human_only if args.human_only is not None else _default_real("*.bvh")
+    doc = run(args.checkpoints, args.data, args.out, real=real, human_only=human_only)
     emit(doc, as_json=args.json, text=Path(doc["markdown"]).read_text())
     return 0

@@ -93,7 +93,12 @@ def table_means(results: dict[Method, dict[str, list[dict]]], title: str, groups
 
 
 def evaluate(
-    checkpoints: str | Path, data: str | Path, out: str | Path, *, real: list[Path] | None = None
+    checkpoints: str | Path,
+    data: str | Path,
+    out: str | Path,
+    *,
+    real: list[Path] | None = None,
+    human_only: list[Path] | None = None,
 ) -> dict:
     checkpoints, out = Path(checkpoints), Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -137,6 +142,8 @@ def evaluate(
         _plot(seen_res, out / f"horizon_{'rest' if mask is w.at_rest else 'all'}.png", protocol)
     if real:
         md += [real_table(preds, real, doc), ""]
+    if human_only:
+        md += [human_only_table(preds, human_only, doc), ""]
     (out / "results.md").write_text("\n".join(md) + "\n")
     (out / "results.json").write_text(json.dumps(doc, indent=1))
     doc["markdown"] = str(out / "results.md")
@@ -167,6 +174,36 @@ def real_table(preds: dict[Method, list[Predictor]], files: list[Path], doc: dic
             cells.append(f"{per_window.mean():.1f} [{lo:.1f}, {hi:.1f}]")
             doc["real"].setdefault(m.value, {})[k] = [float(per_window.mean()), lo, hi]
         lines.append(f"| {m.value} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+HUMAN_ONLY = (Method.ZERO_VELOCITY, Method.CONSTANT_VELOCITY, Method.DAMPED_VELOCITY, Method.BASEGCN)
+
+
+def human_only_table(preds: dict[Method, list[Predictor]], files: list[Path], doc: dict) -> str:
+    """Real takes without an object (the CMU capture): MPJPE-H of the methods that predict the
+    human from the human alone (BaseGCN and the simple baselines), 95 % bootstrap intervals."""
+    from capture.importers.bvh import import_bvh
+    from capture.windows import human_windows
+
+    human = np.concatenate([human_windows(import_bvh(f)) for f in files])
+    # BaseGCN and the simple baselines' human predictions never read the object: give them an
+    # all-zero one (the canonical frame is the human's).
+    keypoints = np.zeros((len(human), OBSERVED, 12, 3), np.float32)
+    lines = [f"**Human only: CMU capture ({len(human)} windows, all; MPJPE-H mean over 1 s, 95 % bootstrap CI)**",
+             "", "| Method | MPJPE-H (mm) | at 0.1 s | at 1.0 s |", "|---|---|---|---|"]  # fmt: skip
+    doc["human_only"] = {"files": [str(f) for f in files], "windows": len(human), "methods": {}}
+    for m in HUMAN_ONLY:
+        if m not in preds:
+            continue
+        p = preds[m][0].predict(human[:, :OBSERVED], keypoints, ["box"] * len(human))
+        err = np.linalg.norm(p.human - human[:, OBSERVED:], axis=-1).mean(-1) * 1e3  # (N, 10)
+        per_window = err.mean(1)
+        lo, hi = bootstrap_ci(per_window)
+        doc["human_only"]["methods"][m.value] = {"mpjpe_h_mm": [float(per_window.mean()), lo, hi],
+                                                "per_frame": err.mean(0).tolist()}  # fmt: skip
+        lines.append(f"| {m.value} | {per_window.mean():.1f} [{lo:.1f}, {hi:.1f}] | "
+                     f"{err[:, 0].mean():.1f} | {err[:, -1].mean():.1f} |")  # fmt: skip
     return "\n".join(lines)
 
 

@@ -50,7 +50,8 @@ class HOGCNConfig:
     human_channels: int = 32  # human branch width
     object_channels: int = 32  # object encoder width (same as human: the fusion concatenates nodes)
     fusion_channels: int = 48  # fusion branch width
-    fusion_blocks: int = 3
+    fusion_blocks: int = 2
+    head_channels: int = 48  # human head width
     fused_features: int = 256  # ST fusion output
     dropout: float = 0.1  # in the fully connected layers
 
@@ -61,7 +62,7 @@ class HOGCNConfig:
                 f"HOGCNConfig.object_channels ({self.object_channels}) must equal human_channels "
                 f"({self.human_channels}): the fusion branch concatenates their nodes"
             )
-        for name in ("human_channels", "fusion_channels", "fusion_blocks", "fused_features"):
+        for name in ("human_channels", "fusion_channels", "fusion_blocks", "head_channels", "fused_features"):
             if getattr(self, name) < 1:
                 raise ValueError(
                     f"HOGCNConfig.{name} must be positive, got {getattr(self, name)!r}"
@@ -168,8 +169,8 @@ class HOGCN(nn.Module):
         )
 
         # Human head: graph convolutions, then one channel per future frame, then a shared FC.
-        self.human_head = STGConv(c.fusion_channels, 64)
-        self.to_frames = nn.Conv2d(64, T_OUT, 1)
+        self.human_head = STGConv(c.fusion_channels, c.head_channels)
+        self.to_frames = nn.Conv2d(c.head_channels, T_OUT, 1)
         self.to_pose = nn.Linear(T_IN * nodes, V_HUMAN * 3)
 
     def forward(

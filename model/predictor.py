@@ -68,17 +68,36 @@ class Predictor:
     """One method, ready to predict. Build with `Predictor.load`."""
 
     def __init__(
-        self, method: Method, model: torch.nn.Module | None = None, info: dict | None = None
+        self,
+        method: Method,
+        model: torch.nn.Module | None = None,
+        info: dict | None = None,
+        run=None,
     ) -> None:
+        from model.runtime import TorchRunner
+
         self.method = method
-        self.model = model
+        self.model = model  # the eager module (training, benchmarks); predictions use self.run
         self.info = info or {}
+        self.run = run if run is not None or model is None else TorchRunner(model)
+
+    @property
+    def backend(self) -> str:
+        return self.run.backend.value if self.run is not None else "numpy"
 
     @classmethod
     def load(
-        cls, method: str | Method = Method.HOGCN, checkpoint: str | Path | None = None
+        cls,
+        method: str | Method = Method.HOGCN,
+        checkpoint: str | Path | None = None,
+        backend: str = "auto",
     ) -> "Predictor":
+        """`backend`: "auto" (ONNX Runtime where installed, the fastest path), "onnx" or "torch"
+        (eager PyTorch); model.runtime checks ONNX against eager when it loads."""
+        from model.runtime import Backend, runner
         from model.train import load_checkpoint
+
+        backend = Backend(backend)
 
         method = parse_method(method) if isinstance(method, str) else method
         if not method.learned:
@@ -98,9 +117,11 @@ class Predictor:
         model, _ = build(method, descriptors, doc["model_config"])
         model.load_state_dict(doc["state_dict"])
         model.eval()
+        run = runner(model, backend)
         info = {"name": method.value, "checkpoint": str(path), "epoch": doc.get("epoch"),
-                "data_hash": doc.get("data_hash"), "val_metrics": doc.get("val_metrics")}  # fmt: skip
-        return cls(method, model, info)
+                "data_hash": doc.get("data_hash"), "descriptor_hash": doc.get("descriptor_hash"),
+                "val_metrics": doc.get("val_metrics"), "backend": run.backend.value}  # fmt: skip
+        return cls(method, model, info, run)
 
     @torch.inference_mode()
     def predict(self, human, object_keypoints, objects) -> Prediction:
@@ -112,7 +133,7 @@ class Predictor:
             return Prediction(out["human"], apply_delta(keypoints[:, -1:].repeat(10, 1), out["delta"]),
                               out["delta"], out["moving"])  # fmt: skip
         h_in, k_in, frame = observed_inputs(human, keypoints)
-        out = self.model(h_in, k_in, None, torch.from_numpy(category))
+        out = self.run(h_in, k_in, torch.from_numpy(category))
         human_out = frame.to_world(out["human"].double().numpy())
         delta = frame.delta_to_world(out["delta"].double().numpy())
         moving = torch.sigmoid(out["moving_logit"]).double().numpy()

@@ -1,0 +1,137 @@
+"""How a learned model runs at inference: eager PyTorch, or the same weights in ONNX Runtime.
+
+Eager PyTorch spends most of a single window's time dispatching operators (a few ms); ONNX
+Runtime runs the same graph in about half that (README, "Speed"). The model is exported in memory
+when a `Predictor` loads, never written to disk, and its outputs are checked against eager on a
+probe batch before it is used, so a wrong export fails at load, not in a prediction.
+
+Both backends take canonical inputs (model.prepare.observed_inputs) and return the model's
+dict: human (N, 10, 21, 3), delta (N, 10, 6), moving_logit (N, 10), float32 tensors.
+"""
+
+import io
+import warnings
+from enum import StrEnum
+
+import numpy as np
+import torch
+from torch import nn
+
+INPUTS = ("human_in", "keypoints_in", "category")
+OUTPUTS = ("human", "delta", "moving_logit")
+# The largest difference from eager allowed at load, metres (human joints) or metres/radians (Δ):
+# far under the 1 mm of MPJPE the fast path may add.
+PROBE_TOLERANCE = 1e-4
+
+
+class Backend(StrEnum):
+    AUTO = "auto"  # onnx where onnxruntime is installed, else torch
+    TORCH = "torch"
+    ONNX = "onnx"
+
+
+class _Outputs(nn.Module):
+    """The model with positional inputs and a tuple of outputs, the form ONNX export traces."""
+
+    def __init__(self, model: nn.Module) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, human, keypoints, category):
+        out = self.model(human, keypoints, None, category)
+        return tuple(out[k] for k in OUTPUTS)
+
+
+class TorchRunner:
+    backend = Backend.TORCH
+
+    def __init__(self, model: nn.Module) -> None:
+        self.model = model.eval()
+
+    @torch.inference_mode()
+    def __call__(self, human, keypoints, category) -> dict[str, torch.Tensor]:
+        return self.model(human, keypoints, None, category)
+
+
+class OnnxRunner:
+    backend = Backend.ONNX
+
+    def __init__(self, model: nn.Module, threads: int = 0) -> None:
+        import onnxruntime as ort
+
+        wrapped = _Outputs(model.eval())
+        human, keypoints, category = probe_inputs(2)
+        buffer = io.BytesIO()
+        with warnings.catch_warnings(), torch.no_grad():
+            warnings.simplefilter("ignore")  # the TorchScript exporter announces its deprecation
+            torch.onnx.export(
+                wrapped,
+                (human, keypoints, category),
+                buffer,
+                input_names=list(INPUTS),
+                output_names=list(OUTPUTS),
+                dynamic_axes={n: {0: "n"} for n in (*INPUTS, *OUTPUTS)},
+                opset_version=17,
+                dynamo=False,
+            )
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads or torch.get_num_threads()
+        options.inter_op_num_threads = 1
+        options.log_severity_level = 3
+        self.session = ort.InferenceSession(
+            buffer.getvalue(), options, providers=["CPUExecutionProvider"]
+        )
+        # A model that ignores an input (C-TE and CAHMP see no category) exports without it.
+        self.inputs = [i.name for i in self.session.get_inputs()]
+        self.onnx_bytes = len(buffer.getvalue())
+        self._check_against(TorchRunner(model))
+
+    def __call__(self, human, keypoints, category) -> dict[str, torch.Tensor]:
+        feed = {
+            "human_in": np.ascontiguousarray(human.numpy(), dtype=np.float32),
+            "keypoints_in": np.ascontiguousarray(keypoints.numpy(), dtype=np.float32),
+            "category": np.ascontiguousarray(category.numpy(), dtype=np.int64),
+        }
+        out = self.session.run(None, {k: feed[k] for k in self.inputs})
+        return {k: torch.from_numpy(v) for k, v in zip(OUTPUTS, out, strict=True)}
+
+    def _check_against(self, reference: TorchRunner) -> None:
+        inputs = probe_inputs(6)
+        want, got = reference(*inputs), self(*inputs)
+        for k in OUTPUTS:
+            err = float((want[k] - got[k]).abs().max())
+            if not err <= PROBE_TOLERANCE:
+                raise RuntimeError(
+                    f"ONNX Runtime's {k} differs from eager PyTorch by {err:.2e} on the probe "
+                    f"batch (allowed {PROBE_TOLERANCE:.0e}); load with backend='torch'"
+                )
+
+
+def probe_inputs(n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """A fixed, plausible canonical batch: a standing pose-like cloud and a nearby object, every
+    category once (so the per-category graphs are all exercised)."""
+    g = torch.Generator().manual_seed(0)
+    human = torch.randn(n, 3, 10, 21, generator=g) * 0.3 + torch.tensor([0, 0, 1.0])[:, None, None]
+    keypoints = (
+        torch.randn(n, 3, 10, 12, generator=g) * 0.3 + torch.tensor([0.6, 0, 0.5])[:, None, None]
+    )
+    return human, keypoints, torch.arange(n) % 6
+
+
+def onnx_available() -> bool:
+    try:
+        import onnx  # noqa: F401  (the exporter needs it)
+        import onnxruntime  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def runner(model: nn.Module, backend: Backend | str = Backend.AUTO, threads: int = 0):
+    """A callable (human, keypoints, category) → outputs for `model`, on the asked backend."""
+    backend = Backend(backend)
+    if backend is Backend.AUTO:
+        backend = Backend.ONNX if onnx_available() else Backend.TORCH
+    if backend is Backend.ONNX:
+        return OnnxRunner(model, threads)
+    return TorchRunner(model)
