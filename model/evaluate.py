@@ -177,7 +177,12 @@ def real_table(preds: dict[Method, list[Predictor]], files: list[Path], doc: dic
     return "\n".join(lines)
 
 
-HUMAN_ONLY = (Method.ZERO_VELOCITY, Method.CONSTANT_VELOCITY, Method.DAMPED_VELOCITY, Method.BASEGCN)
+HUMAN_ONLY = (
+    Method.ZERO_VELOCITY,
+    Method.CONSTANT_VELOCITY,
+    Method.DAMPED_VELOCITY,
+    Method.BASEGCN,
+)
 
 
 def human_only_table(preds: dict[Method, list[Predictor]], files: list[Path], doc: dict) -> str:

@@ -62,7 +62,13 @@ class HOGCNConfig:
                 f"HOGCNConfig.object_channels ({self.object_channels}) must equal human_channels "
                 f"({self.human_channels}): the fusion branch concatenates their nodes"
             )
-        for name in ("human_channels", "fusion_channels", "fusion_blocks", "head_channels", "fused_features"):
+        for name in (
+            "human_channels",
+            "fusion_channels",
+            "fusion_blocks",
+            "head_channels",
+            "fused_features",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(
                     f"HOGCNConfig.{name} must be positive, got {getattr(self, name)!r}"

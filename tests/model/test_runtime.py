@@ -29,7 +29,9 @@ def test_the_default_is_onnx():
         Predictor.load(backend="warp")
 
 
-@pytest.mark.parametrize("method", [m for m in Method if m.learned and (CHECKPOINTS / f"{m.value}.pt").is_file()])
+@pytest.mark.parametrize(
+    "method", [m for m in Method if m.learned and (CHECKPOINTS / f"{m.value}.pt").is_file()]
+)
 def test_onnx_matches_eager_on_the_real_take(method, real_windows):
     human, kp = real_windows
     objects = ["table1"] * len(human)

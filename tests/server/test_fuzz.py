@@ -41,7 +41,9 @@ def test_openapi_fuzz_finds_no_server_error(running):
 
 JSONISH = st.recursive(
     st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=20),
-    lambda inner: st.lists(inner, max_size=25) | st.dictionaries(st.text(max_size=12), inner, max_size=6),
+    lambda inner: (
+        st.lists(inner, max_size=25) | st.dictionaries(st.text(max_size=12), inner, max_size=6)
+    ),
     max_leaves=60,
 )
 

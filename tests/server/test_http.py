@@ -19,7 +19,9 @@ def test_predict_matches_the_in_process_model(client, windows):
     r = client.post("/predict", json=body)
     assert r.status_code == 200, r.text
     doc = r.json()
-    want = Predictor.load().predict(windows["human"][5:6, :10], windows["keypoints"][5:6, :10], ["box7"])
+    want = Predictor.load().predict(
+        windows["human"][5:6, :10], windows["keypoints"][5:6, :10], ["box7"]
+    )
     assert np.abs(as_array(doc["human"]) - want.human[0]).max() < 2e-6
     assert np.abs(as_array(doc["object_keypoints"]) - want.object_keypoints[0]).max() < 2e-6
     assert np.abs(as_array(doc["delta"]) - want.delta[0]).max() < 2e-6
@@ -83,11 +85,15 @@ def test_bad_windows_name_the_field_and_the_value(client, windows):
     wrong["human"][0][0][2] = "high"
     detail = _bad(client, wrong)
     assert "human[0][0][2]" in detail and '"high"' in detail
-    assert "units" in _bad(client, good | {"units": "inch"}) and "inch" in _bad(client, good | {"units": "inch"})
+    assert "units" in _bad(client, good | {"units": "inch"}) and "inch" in _bad(
+        client, good | {"units": "inch"}
+    )
     assert "colour" in _bad(client, good | {"colour": "red"})
     assert "human[0][0][0]" in _bad(client, _replace(good, 1e9))
     assert "timestamps" in _bad(client, good | {"timestamps": [0.1 * i for i in range(9, -1, -1)]})
-    assert "JSON" in _bad(client, None, raw="{not json") or "json" in _bad(client, None, raw="{not json")
+    assert "JSON" in _bad(client, None, raw="{not json") or "json" in _bad(
+        client, None, raw="{not json"
+    )
     assert _bad(client, None, raw="[1, 2, 3]")
 
 
@@ -106,7 +112,9 @@ def _replace(body, value):
 
 
 def test_size_limits(client, windows):
-    r = client.post("/predict", content=b" " * 9_000_000, headers={"content-type": "application/json"})
+    r = client.post(
+        "/predict", content=b" " * 9_000_000, headers={"content-type": "application/json"}
+    )
     assert r.status_code == 413 and "limit" in r.json()["detail"]
 
     def chunks():  # no content-length: counted as it streams
@@ -153,10 +161,16 @@ def test_api_key_and_cors():
         wait_ready(c)
         assert c.get("/models", headers={"Authorization": "Bearer s3cret"}).status_code == 200
         assert c.get("/metrics", headers={"Authorization": "Bearer nope"}).status_code == 401
-        r = c.options("/predict", headers={"Origin": "http://evil.example", "Access-Control-Request-Method": "POST"})
+        r = c.options(
+            "/predict",
+            headers={"Origin": "http://evil.example", "Access-Control-Request-Method": "POST"},
+        )
         assert "access-control-allow-origin" not in r.headers
     with TestClient(create_app(Settings(viewer=False, cors_origins=["http://lab.example"]))) as c:
-        r = c.options("/predict", headers={"Origin": "http://lab.example", "Access-Control-Request-Method": "POST"})
+        r = c.options(
+            "/predict",
+            headers={"Origin": "http://lab.example", "Access-Control-Request-Method": "POST"},
+        )
         assert r.headers.get("access-control-allow-origin") == "http://lab.example"
 
 
@@ -180,5 +194,7 @@ def test_serves_other_methods(method, windows):
         wait_ready(c)
         doc = c.post("/predict", json=window_body(windows, 3)).json()
         assert doc["model"]["name"] == method
-        want = Predictor.load(method).predict(windows["human"][3:4, :10], windows["keypoints"][3:4, :10], ["box"])
+        want = Predictor.load(method).predict(
+            windows["human"][3:4, :10], windows["keypoints"][3:4, :10], ["box"]
+        )
         assert np.abs(as_array(doc["human"]) - want.human[0]).max() < 2e-6

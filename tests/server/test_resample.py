@@ -27,7 +27,9 @@ def test_frames_off_the_10_hz_grid_are_interpolated():
     for f in range(0, 150):  # 90 Hz with jitter: never exactly on a 0.1 s sample
         t = f / 90 + 0.002 * np.sin(f)
         out += r.push(f, t, _points(t))
-    assert out and np.allclose(out[-1].points, np.stack([_points(t) for t in out[-1].times]), atol=1e-9)
+    assert out and np.allclose(
+        out[-1].points, np.stack([_points(t) for t in out[-1].times]), atol=1e-9
+    )
 
 
 def test_a_short_gap_is_filled_and_counted_a_long_one_is_a_gap():

@@ -41,8 +41,12 @@ def test_soak_32_streams(server, windows):
     stats = {"sent": 0, "answered": 0, "dropped": 0}
 
     async def main():
-        await asyncio.gather(*(_stream(server.ws, bodies, 3.0, {"sent": 0, "answered": 0, "dropped": 0})
-                               for _ in range(STREAMS)))  # fmt: skip  (warm-up: allocators settle)
+        await asyncio.gather(
+            *(
+                _stream(server.ws, bodies, 3.0, {"sent": 0, "answered": 0, "dropped": 0})
+                for _ in range(STREAMS)
+            )
+        )  # fmt: skip  (warm-up: allocators settle)
         before = server.rss_bytes()
         await asyncio.gather(*(_stream(server.ws, bodies, SECONDS, stats) for _ in range(STREAMS)))
         return before, server.rss_bytes()

@@ -85,7 +85,12 @@ def test_bad_messages_get_errors_and_the_stream_stays_open(client, windows):
         assert ws.receive_json()["code"] == "schema"
         ws.send_json({"type": "hello", "object": "box"})
         assert ws.receive_json()["code"] == "order"
-        f = {"type": "frame", "t": 0.5, "human": [[0, 0, 1]] * 21, "object_keypoints": [[1, 0, 0]] * 12}
+        f = {
+            "type": "frame",
+            "t": 0.5,
+            "human": [[0, 0, 1]] * 21,
+            "object_keypoints": [[1, 0, 0]] * 12,
+        }
         ws.send_json(f | {"frame": 10})
         ws.send_json(f | {"frame": 9, "t": 0.4})
         e = ws.receive_json()
@@ -124,16 +129,20 @@ def test_stream_limit_and_api_key(windows):
             with pytest.raises(WebSocketDisconnect) as e:
                 ws.receive_json()
             assert e.value.code == 1008
-        with c.websocket_connect("/stream?token=k") as a, c.websocket_connect(
-            "/stream", headers={"Authorization": "Bearer k"}
-        ) as b:
+        with (
+            c.websocket_connect("/stream?token=k") as a,
+            c.websocket_connect("/stream", headers={"Authorization": "Bearer k"}) as b,
+        ):
             _hello(a)
             _hello(b)
             with c.websocket_connect("/stream?token=k") as third:
                 with pytest.raises(WebSocketDisconnect) as e:
                     third.receive_json()
                 assert e.value.code == 1013
-            assert "hogcn_open_streams 2.0" in c.get("/metrics", headers={"Authorization": "Bearer k"}).text
+            assert (
+                "hogcn_open_streams 2.0"
+                in c.get("/metrics", headers={"Authorization": "Bearer k"}).text
+            )
 
 
 def test_a_slow_consumer_loses_old_windows_not_the_newest(client, windows):
