@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint descriptors data train evaluate clean
+.PHONY: run browser test lint descriptors data train evaluate demo clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -14,12 +14,21 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# The service with its viewer on the bundled model, fed by a replay of the demo takes:
+# open http://localhost:8080 (viewer) and http://localhost:8000/docs (API).
 run: $(STAMP)
-	$(BIN)/hogcn descriptors build
-	$(BIN)/hogcn descriptors show chair
-	$(BIN)/hogcn descriptors show box
+	$(BIN)/hogcn serve --demo --host 0.0.0.0
 
-test: $(STAMP)
+# The browser tests need Chromium: installed here when missing and the machine allows it.
+browser:
+	@command -v chromium >/dev/null || command -v chromium-browser >/dev/null || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing Chromium (apt-get install -y chromium)"; \
+	    DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null 2>&1 || \
+	    { apt-get update -q >/dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null; }; \
+	  else echo "Chromium is missing and cannot be installed here: apt-get install -y chromium (as root)"; fi; }
+
+test: $(STAMP) browser
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
@@ -46,3 +55,7 @@ evaluate: $(DATA)/manifest.json
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache .hypothesis
+
+# The demo takes `make run` streams (committed; 6 synthetic takes, seed 11, about 10 s).
+demo: $(STAMP)
+	rm -rf capture/demo && $(BIN)/hogcn data synth --out capture/demo --takes 6 --seed 11 --workers 1

@@ -41,6 +41,7 @@ async def _run_stream(url, mode, obj, take, windows, seconds, result):
 
     sent_at: dict[int, float] = {}
     rtts: list[float] = []
+    server_ms: list[float] = []
     counts = {"sent": 0, "predictions": 0, "errors": 0, "dropped": 0}
     async with connect(url, max_size=2**22, compression=None) as ws:
         await ws.send(orjson.dumps({"type": "hello", "object": obj, "rate_hz": take.fps}).decode())
@@ -57,6 +58,7 @@ async def _run_stream(url, mode, obj, take, windows, seconds, result):
                     continue
                 now = time.perf_counter()
                 if msg["type"] == "prediction":
+                    server_ms.append(msg["latency_ms"])
                     key = msg["seq"] if mode == "windows" else msg["frame"]
                     if key in sent_at:
                         rtts.append(now - sent_at.pop(key))
@@ -101,28 +103,42 @@ async def _run_stream(url, mode, obj, take, windows, seconds, result):
         except TimeoutError:
             reader.cancel()
     result["rtts"].extend(rtts)
+    result["server_ms"].extend(server_ms)
     for k, v in counts.items():
         result[k] += v
     result["lost"] += len(sent_at) if mode == "windows" else 0
 
 
 async def _level(url, mode, n, obj, take, windows, seconds) -> dict:
-    result = {"rtts": [], "sent": 0, "predictions": 0, "errors": 0, "dropped": 0, "lost": 0}
+    result = {
+        "rtts": [],
+        "server_ms": [],
+        "sent": 0,
+        "predictions": 0,
+        "errors": 0,
+        "dropped": 0,
+        "lost": 0,
+    }
     began = time.perf_counter()
     await asyncio.gather(
         *(_run_stream(url, mode, obj, take, windows, seconds, result) for _ in range(n))
     )
     wall = time.perf_counter() - began
     rtt = np.array(result.pop("rtts")) * 1e3
+    server = np.array(result.pop("server_ms"))
     return {
         "mode": mode, "streams": n, **result,
         "p50_ms": round(float(np.percentile(rtt, 50)), 3) if len(rtt) else None,
         "p99_ms": round(float(np.percentile(rtt, 99)), 3) if len(rtt) else None,
         "predictions_per_s": round(result["predictions"] / wall, 1),
+        "server_p50_ms": round(float(np.percentile(server, 50)), 3) if len(server) else None,
     }  # fmt: skip
 
 
-def _in_process_p50(windows, obj, repeats=300) -> float:
+def _in_process_p50(windows, obj, pause_s: float, repeats: int) -> float:
+    """p50 of `Predictor.predict` on one window, calls `pause_s` apart: a call after 100 ms idle
+    costs about twice a back-to-back one on these machines (caches, clocks), so the overhead is
+    taken against calls paced like the stream's."""
     from model import Predictor
 
     p = Predictor.load()
@@ -136,6 +152,7 @@ def _in_process_p50(windows, obj, repeats=300) -> float:
         t = time.perf_counter()
         p.predict(h, k, [obj])
         times.append(time.perf_counter() - t)
+        time.sleep(pause_s)
     return float(np.percentile(times, 50) * 1e3)
 
 
@@ -146,7 +163,8 @@ def bench_server(args: argparse.Namespace) -> int:
 
     obj, take = _demo_take()
     windows = take_windows(take)
-    in_process = _in_process_p50(windows, obj)
+    hot = _in_process_p50(windows, obj, 0.0, 300)
+    in_process = _in_process_p50(windows, obj, 0.1, 60)  # paced like one stream at 10 Hz
     rows = []
     with serve() as running:
         for mode in args.modes:
@@ -157,16 +175,17 @@ def bench_server(args: argparse.Namespace) -> int:
         rss = running.rss_bytes()
     one = next((r for r in rows if r["mode"] == "windows" and r["streams"] == 1), None)
     overhead = round(one["p50_ms"] - in_process, 3) if one and one["p50_ms"] is not None else None
-    doc = {"in_process_p50_ms": round(in_process, 3), "overhead_p50_ms_one_stream": overhead,
+    doc = {"in_process_p50_ms": round(in_process, 3), "in_process_back_to_back_p50_ms": round(hot, 3), "overhead_p50_ms_one_stream": overhead,
            "server_rss_mb": round(rss / 2**20, 1), "seconds_per_level": args.seconds, "levels": rows,
            "goals": {"overhead_p50_ms": GOAL_OVERHEAD_MS, "p99_ms_64_streams_windows": GOAL_P99_MS}}  # fmt: skip
-    lines = [f"in-process Predictor.predict, one window: p50 {in_process:.2f} ms; "
+    lines = [f"in-process Predictor.predict, one window: p50 {in_process:.2f} ms at 10 Hz "
+             f"({hot:.2f} ms back to back); "
              f"service overhead (one stream, p50): {overhead} ms (goal < {GOAL_OVERHEAD_MS} ms)",
              f"{'mode':<8} {'streams':>7} {'sent':>8} {'predictions':>11} {'pred/s':>8} {'dropped':>7} "
-             f"{'errors':>6} {'p50 ms':>8} {'p99 ms':>8}"]  # fmt: skip
+             f"{'errors':>6} {'p50 ms':>8} {'p99 ms':>8} {'server p50':>10}"]  # fmt: skip
     for r in rows:
         lines.append(f"{r['mode']:<8} {r['streams']:>7} {r['sent']:>8} {r['predictions']:>11} {r['predictions_per_s']:>8} "
-                     f"{r['dropped']:>7} {r['errors']:>6} {r['p50_ms']!s:>8} {r['p99_ms']!s:>8}")  # fmt: skip
+                     f"{r['dropped']:>7} {r['errors']:>6} {r['p50_ms']!s:>8} {r['p99_ms']!s:>8} {r['server_p50_ms']!s:>10}")  # fmt: skip
     lines.append(
         f"server RSS at the end: {doc['server_rss_mb']} MB; 64 streams at 10 Hz goal: p99 < {GOAL_P99_MS} ms, nothing dropped"
     )

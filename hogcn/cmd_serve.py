@@ -34,7 +34,37 @@ def register(sub) -> None:
     s.add_argument("--cors", dest="cors_origins", action="append", default=None,
                    help="allow this browser origin (repeatable); closed by default")  # fmt: skip
     s.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
+    s.add_argument("--demo", action="store_true",
+                   help="also stream the bundled demo takes to the service over WebSocket, in a loop")  # fmt: skip
     s.set_defaults(run=serve)
+
+    v = sub.add_parser(
+        "view", help="the viser viewer alone, replaying a dataset with in-process predictions"
+    )
+    v.add_argument(
+        "--data", type=Path, default=None, help="dataset folder (default: the bundled demo takes)"
+    )
+    v.add_argument("--port", type=int, default=8080, help="viser port (default 8080)")
+    v.add_argument("--host", default="0.0.0.0")
+    v.add_argument("--method", default="hogcn", help="the method shown first")
+    v.add_argument(
+        "--no-real", dest="real", action="store_false", help="leave out the released real take"
+    )
+    v.set_defaults(run=view)
+
+    c = sub.add_parser("stream", help="replay a take to the service as a motion-capture client")
+    c.add_argument("take", type=Path, help="a take (.npz, imported or synthetic)")
+    c.add_argument(
+        "--server", default="ws://127.0.0.1:8000/stream", help="the service's /stream URL"
+    )
+    c.add_argument("--loops", type=int, default=1, help="times through the take (0: forever)")
+    c.add_argument(
+        "--fast", action="store_true", help="send as fast as possible, not at the take's rate"
+    )
+    c.add_argument("--token", default=None, help="API key (bearer token)")
+    c.add_argument("--out", type=Path, default=None, help="write every reply here (JSON lines)")
+    c.add_argument("--json", action="store_true", help="print one JSON document")
+    c.set_defaults(run=stream)
 
 
 def settings_from(args: argparse.Namespace):
@@ -89,6 +119,84 @@ def serve(args: argparse.Namespace) -> int:
             logging.getLogger("hogcn.serve").warning("the viewer is not available in this build")
         else:
             attach(app, settings)
+    if args.demo:
+        start_demo(settings)
     uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level,
                 ws_max_size=settings.max_message_bytes, ws_ping_interval=20)  # fmt: skip
+    return 0
+
+
+DEMO = Path(__file__).resolve().parents[1] / "capture" / "demo"
+
+
+def start_demo(settings) -> None:
+    """A thread that waits for the service and streams the demo takes to it, forever."""
+    import asyncio
+    import threading
+
+    from capture.take import load
+    from server.client import replay
+    from server.launch import wait_ready
+
+    takes = [load(p) for p in sorted(DEMO.glob("*.npz"))]
+    host = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
+    base = f"{host}:{settings.port}"
+    log = logging.getLogger("hogcn.demo")
+
+    def run() -> None:
+        wait_ready(f"http://{base}", timeout=600)
+        log.info("demo: streaming %d takes to ws://%s/stream", len(takes), base)
+        while True:
+            for take in takes:
+                try:
+                    asyncio.run(replay(take, f"ws://{base}/stream", token=settings.api_key,
+                                       keep_replies=False))  # fmt: skip
+                except Exception as e:  # the service restarting, a full server: try again
+                    log.warning("demo stream: %s", e)
+                    import time
+
+                    time.sleep(1.0)
+
+    threading.Thread(target=run, name="hogcn-demo", daemon=True).start()
+
+
+def stream(args: argparse.Namespace) -> int:
+    import asyncio
+    import json
+
+    from capture.take import load
+    from hogcn.cli import emit
+    from server.client import replay
+
+    take = load(args.take)
+    out = open(args.out, "w") if args.out else None  # noqa: SIM115
+    try:
+        result = asyncio.run(replay(take, args.server, realtime=not args.fast, loops=args.loops,
+                                    token=args.token,
+                                    on_reply=(lambda r: out.write(json.dumps(r) + "\n")) if out else None,
+                                    keep_replies=True))  # fmt: skip
+    finally:
+        if out:
+            out.close()
+    doc = result.summary() | {"take": str(args.take), "server": args.server}
+    emit(doc, as_json=args.json, text="\n".join(f"{k}: {v}" for k, v in doc.items()))
+    return 0
+
+
+def view(args: argparse.Namespace) -> int:
+    import time
+
+    from viewer.replay import Replay, load_takes
+
+    takes = load_takes(args.data if args.data is not None else DEMO, real=args.real)
+    replay = Replay(takes, args.port, args.host, method=args.method)
+    print(
+        f"hogcn view: {len(takes)} takes on http://localhost:{args.port} (Ctrl-C to stop)",
+        file=sys.stderr,
+    )
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        replay.close()
     return 0

@@ -91,6 +91,7 @@ class Predictor:
         method: str | Method = Method.HOGCN,
         checkpoint: str | Path | None = None,
         backend: str = "auto",
+        threads: int = 0,
     ) -> "Predictor":
         """`backend`: "auto" (ONNX Runtime where installed, the fastest path), "onnx" or "torch"
         (eager PyTorch); model.runtime checks ONNX against eager when it loads."""
@@ -117,7 +118,7 @@ class Predictor:
         model, _ = build(method, descriptors, doc["model_config"])
         model.load_state_dict(doc["state_dict"])
         model.eval()
-        run = runner(model, backend)
+        run = runner(model, backend, threads)
         info = {"name": method.value, "checkpoint": str(path), "epoch": doc.get("epoch"),
                 "data_hash": doc.get("data_hash"), "descriptor_hash": doc.get("descriptor_hash"),
                 "val_metrics": doc.get("val_metrics"), "backend": run.backend.value}  # fmt: skip

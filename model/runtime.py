@@ -22,6 +22,7 @@ OUTPUTS = ("human", "delta", "moving_logit")
 # The largest difference from eager allowed at load, metres (human joints) or metres/radians (Δ):
 # far under the 1 mm of MPJPE the fast path may add.
 PROBE_TOLERANCE = 1e-4
+SINGLE_THREAD_MAX = 4  # batches up to this size run on one thread
 
 
 class Backend(StrEnum):
@@ -74,13 +75,12 @@ class OnnxRunner:
                 opset_version=17,
                 dynamo=False,
             )
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = threads or torch.get_num_threads()
-        options.inter_op_num_threads = 1
-        options.log_severity_level = 3
-        self.session = ort.InferenceSession(
-            buffer.getvalue(), options, providers=["CPUExecutionProvider"]
-        )
+        # Two sessions of the same graph: a few windows run fastest on the calling thread alone
+        # (no pool to wake: 1.6 against 1.8 ms for one window on 2 cores), batches on all cores
+        # (64 windows: 35 against 47 ms).
+        threads = threads or torch.get_num_threads()
+        self.session = self._session(ort, buffer.getvalue(), threads)
+        self.single = self._session(ort, buffer.getvalue(), 1) if threads > 1 else self.session
         # A model that ignores an input (C-TE and CAHMP see no category) exports without it.
         self.inputs = [i.name for i in self.session.get_inputs()]
         self.onnx_bytes = len(buffer.getvalue())
@@ -92,11 +92,24 @@ class OnnxRunner:
             "keypoints_in": np.ascontiguousarray(keypoints.numpy(), dtype=np.float32),
             "category": np.ascontiguousarray(category.numpy(), dtype=np.int64),
         }
-        out = self.session.run(None, {k: feed[k] for k in self.inputs})
+        session = self.single if len(feed["human_in"]) <= SINGLE_THREAD_MAX else self.session
+        out = session.run(None, {k: feed[k] for k in self.inputs})
         return {k: torch.from_numpy(v) for k, v in zip(OUTPUTS, out, strict=True)}
 
+    @staticmethod
+    def _session(ort, graph: bytes, threads: int):
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads
+        options.inter_op_num_threads = 1
+        options.log_severity_level = 3
+        return ort.InferenceSession(graph, options, providers=["CPUExecutionProvider"])
+
     def _check_against(self, reference: TorchRunner) -> None:
-        inputs = probe_inputs(6)
+        for n in (1, 6):  # both sessions
+            self._check_batch(reference, n)
+
+    def _check_batch(self, reference: TorchRunner, n: int) -> None:
+        inputs = probe_inputs(n)
         want, got = reference(*inputs), self(*inputs)
         for k in OUTPUTS:
             err = float((want[k] - got[k]).abs().max())

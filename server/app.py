@@ -58,7 +58,9 @@ class Service:
         s = self.settings
         self.descriptors = cache.load()
         if self.predictor is None:
-            self.predictor = Predictor.load(s.method, s.checkpoint, backend=s.backend)
+            self.predictor = Predictor.load(
+                s.method, s.checkpoint, backend=s.backend, threads=s.threads
+            )
         self.model_info = schemas.ModelInfo(
             name=self.predictor.method.value,
             version=_version(self.predictor),

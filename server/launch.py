@@ -57,12 +57,16 @@ def wait_ready(url: str, process: subprocess.Popen | None = None, timeout: float
 
 @contextlib.contextmanager
 def serve(
-    *args: str, port: int | None = None, env: dict | None = None, quiet: bool = True
+    *args: str,
+    port: int | None = None,
+    env: dict | None = None,
+    quiet: bool = True,
+    viewer: bool = False,
 ) -> Iterator[Running]:
-    """`hogcn serve --no-viewer --port P ARGS…` for the duration of the block."""
+    """`hogcn serve [--no-viewer] --port P ARGS…` for the duration of the block."""
     port = port or free_port()
-    cmd = [sys.executable, "-m", "hogcn", "serve", "--no-viewer", "--port", str(port),
-           "--log-level", "warning", *args]  # fmt: skip
+    cmd = [sys.executable, "-m", "hogcn", "serve", *([] if viewer else ["--no-viewer"]),
+           "--port", str(port), "--log-level", "warning", *args]  # fmt: skip
     out = subprocess.DEVNULL if quiet else None
     p = subprocess.Popen(cmd, env={**os.environ, **(env or {})}, stdout=out, stderr=out)
     try:

@@ -218,4 +218,4 @@ class StreamSession:
             await self._send(body)
             self.service.publish({"type": "prediction", "stream": self.id, "object": p.object or h.object,
                                   "human": p.human, "keypoints": p.keypoints, "prediction": body,
-                                  "up_axis": up, "units": units})  # fmt: skip
+                                  "up_axis": up, "units": units, "rate_hz": h.rate_hz})  # fmt: skip
