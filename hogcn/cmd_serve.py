@@ -52,6 +52,13 @@ def register(sub) -> None:
     )
     v.set_defaults(run=view)
 
+    w = sub.add_parser("window", help="print a POST /predict body: one window of a take")
+    w.add_argument("take", type=Path, help="a take (.npz)")
+    w.add_argument(
+        "--at", type=float, default=1.0, help="start of the window, seconds (default 1.0)"
+    )
+    w.set_defaults(run=window)
+
     c = sub.add_parser("stream", help="replay a take to the service as a motion-capture client")
     c.add_argument("take", type=Path, help="a take (.npz, imported or synthetic)")
     c.add_argument(
@@ -149,7 +156,7 @@ def start_demo(settings) -> None:
         while True:
             for take in takes:
                 try:
-                    asyncio.run(replay(take, f"ws://{base}/stream", token=settings.api_key,
+                    asyncio.run(replay(take, f"ws://{base}/stream", token=settings.api_key, loops=3,
                                        keep_replies=False))  # fmt: skip
                 except Exception as e:  # the service restarting, a full server: try again
                     log.warning("demo stream: %s", e)
@@ -199,4 +206,23 @@ def view(args: argparse.Namespace) -> int:
             time.sleep(3600)
     except KeyboardInterrupt:
         replay.close()
+    return 0
+
+
+def window(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from capture.take import load
+    from capture.windows import OBSERVED, take_windows
+
+    take = load(args.take)
+    w = take_windows(take)
+    if not w:
+        raise ValueError(f"{args.take} has no window with an object")
+    i = int(np.argmin(np.abs(w["start_s"] - args.at)))
+    body = {"object": take.meta.object, "human": np.round(w["human"][i, :OBSERVED].astype(float), 5).tolist(),
+            "object_keypoints": np.round(w["keypoints"][i, :OBSERVED].astype(float), 5).tolist()}  # fmt: skip
+    print(json.dumps(body))
     return 0
