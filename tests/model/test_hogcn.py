@@ -115,7 +115,7 @@ def test_training_learns_and_beats_zero_velocity(tmp_path):
     from capture.windows import Split, SplitMode, load_windows, split_windows
     from model.evaluate import window_errors
 
-    data = synthesize_dataset(tmp_path / "data", n_takes=12, seed=5, workers=2).parent
+    data = synthesize_dataset(tmp_path / "data", n_takes=8, seed=5, workers=2).parent
     out = tmp_path / "hogcn.pt"
     result = train(
         Method.HOGCN,
