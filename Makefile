@@ -45,10 +45,13 @@ $(DATA)/manifest.json: | $(STAMP)
 
 data: $(DATA)/manifest.json
 
-# Reproduce the bundled checkpoints (seed 0; training stops early or after 25 minutes each).
+# Reproduce the bundled checkpoints: every learned method with seed 0, and HO-GCN and w/o Desc
+# with seeds 1 and 2 too; each run stops early (patience 4) or after 30 minutes.
 LEARNED := hogcn hogcn-nodesc basegcn hogcn-onehot cte cahmp
 train: $(DATA)/manifest.json
-	for m in $(LEARNED); do $(BIN)/hogcn train --model $$m --data $(DATA) --out model/checkpoints/$$m.pt --seed 0 --max-minutes 25 || exit 1; done
+	for m in $(LEARNED); do $(BIN)/hogcn train --model $$m --data $(DATA) --out model/checkpoints/$$m.pt --seed 0 --max-minutes 30 || exit 1; done
+	for s in 1 2; do for m in hogcn hogcn-nodesc; do \
+	  $(BIN)/hogcn train --model $$m --data $(DATA) --out model/checkpoints/$$m-seed$$s.pt --seed $$s --max-minutes 30 || exit 1; done; done
 
 evaluate: $(DATA)/manifest.json
 	$(BIN)/hogcn eval --data $(DATA) --out results
