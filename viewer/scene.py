@@ -85,22 +85,19 @@ class Drawing:
     def draw(self, f: Frames) -> None:
         links = conceptual_model(resolve_category(f.object)).links
         with self.server.atomic():
-            self._human(
-                "observed", "human_obs", f.human_in, _lighter(TRUE_HUMAN), paths=True, pose_at=-1
-            )
-            self._object(
-                "observed", "object_obs", f.keypoints_in, links, _lighter(TRUE_OBJECT), pose_at=-1
-            )
+            self._human("observed", "human_obs", f.human_in, _lighter(TRUE_HUMAN))
+            self._object("observed", "object_obs", f.keypoints_in, links, _lighter(TRUE_OBJECT))
+            if f.human_true is not None:
+                self._human("true_human", "human_true", f.human_true, TRUE_HUMAN)
+            if f.keypoints_true is not None:
+                self._object("true_object", "object_true", f.keypoints_true, links, TRUE_OBJECT)
+            # The prediction over the ground truth.
             if f.human_pred is not None:
                 self._human("predicted_human", "human_pred", f.human_pred, PREDICTED_HUMAN)
             if f.keypoints_pred is not None:
                 self._object(
                     "predicted_object", "object_pred", f.keypoints_pred, links, PREDICTED_OBJECT
                 )
-            if f.human_true is not None:
-                self._human("true_human", "human_true", f.human_true, TRUE_HUMAN)
-            if f.keypoints_true is not None:
-                self._object("true_object", "object_true", f.keypoints_true, links, TRUE_OBJECT)
             for layer, missing in (("predicted_human", f.human_pred), ("predicted_object", f.keypoints_pred),
                                    ("true_human", f.human_true), ("true_object", f.keypoints_true)):  # fmt: skip
                 if missing is None:
@@ -112,26 +109,29 @@ class Drawing:
         node.visible = self.visible[layer]
         self._nodes[layer][node.name] = node
 
-    def _human(self, layer, name, track, rgb, paths=True, pose_at=-1) -> None:
-        base = f"/{self.prefix}/{name}"
-        pose = track[pose_at]
-        self.keep(layer, self.server.scene.add_line_segments(
-            f"{base}/bones", _segments(pose, BONES), colors=rgb, line_width=4.0))  # fmt: skip
-        self.keep(layer, self.server.scene.add_point_cloud(
-            f"{base}/joints", pose.astype(np.float32), colors=rgb, point_size=0.035, point_shape="circle"))  # fmt: skip
-        if paths:
-            self.keep(layer, self.server.scene.add_line_segments(
-                f"{base}/paths", _paths(track), colors=rgb, line_width=2.0))  # fmt: skip
+    def _human(self, layer, name, track, rgb) -> None:
+        self._figure(layer, name, track, BONES, rgb, 0.035, "circle")
 
-    def _object(self, layer, name, track, links, rgb, pose_at=-1) -> None:
-        base = f"/{self.prefix}/{name}"
-        pose = track[pose_at]
-        self.keep(layer, self.server.scene.add_line_segments(
-            f"{base}/links", _segments(pose, links), colors=rgb, line_width=4.0))  # fmt: skip
-        self.keep(layer, self.server.scene.add_point_cloud(
-            f"{base}/keypoints", pose.astype(np.float32), colors=rgb, point_size=0.04, point_shape="square"))  # fmt: skip
-        self.keep(layer, self.server.scene.add_line_segments(
-            f"{base}/paths", _paths(track), colors=rgb, line_width=2.0))  # fmt: skip
+    def _object(self, layer, name, track, links, rgb) -> None:
+        self._figure(layer, name, track, links, rgb, 0.04, "square")
+
+    def _figure(self, layer, name, track, pairs, rgb, point_size, shape) -> None:
+        """The last pose of `track` (T, P, 3) as segments between `pairs` and points, and every
+        point's path through the T frames."""
+        base, pose = f"/{self.prefix}/{name}", track[-1]
+        scene = self.server.scene
+        self.keep(
+            layer,
+            scene.add_line_segments(
+                f"{base}/links", _segments(pose, pairs), colors=rgb, line_width=4.0
+            ),
+        )
+        self.keep(layer, scene.add_point_cloud(f"{base}/points", pose.astype(np.float32), colors=rgb,
+                                               point_size=point_size, point_shape=shape))  # fmt: skip
+        self.keep(
+            layer,
+            scene.add_line_segments(f"{base}/paths", _paths(track), colors=rgb, line_width=2.0),
+        )
 
 
 def make_server(port: int, host: str = "0.0.0.0", label: str = "HO-GCN") -> viser.ViserServer:
