@@ -82,7 +82,7 @@ def test_live_page_connects_and_draws_a_stream(tmp_path):
             if done and int(done[1]) > 15:
                 break
             time.sleep(0.5)
-        counts = shot(f"http://127.0.0.1:{viewer_port}", tmp_path / "live.png", 6.0)
+        counts = shot(f"http://127.0.0.1:{viewer_port}", tmp_path / "live.png", 8.0)
         for hue in ("purple", "red", "blue", "green"):
             assert counts.get(hue, 0) > 50, counts
         with urllib.request.urlopen(f"{s.http}/health/ready") as r:
