@@ -53,8 +53,9 @@ def test_soak_32_streams(server, windows):
 
     before, after = asyncio.run(main())
     assert stats["sent"] == stats["answered"] and stats["dropped"] == 0, stats
-    # Paced by the replies: a server that falls behind shows as fewer windows sent.
-    assert stats["answered"] > 0.5 * STREAMS * SECONDS * RATE_HZ, stats
+    # Each stream waits for its answer before sending again, so a slow machine sends fewer
+    # windows: how many is the benchmark's business (`hogcn bench server`), not this test's.
+    assert stats["answered"] >= STREAMS * 10, stats
     assert after < 1.10 * before, (before, after)
 
 
