@@ -109,7 +109,7 @@ def bench_model(args: argparse.Namespace) -> int:
     from hogcn.cli import emit
     from model.methods import Method
     from model.predictor import CHECKPOINTS, Predictor
-    from model.runtime import Backend, onnx_available, probe_inputs, runner
+    from model.runtime import Backend, onnx_available, probe_inputs, resolve, runner
 
     folder = Path(args.checkpoints) if args.checkpoints else CHECKPOINTS
     # A dense matmul of the same precision, in the same run: what the machine can do at best.
@@ -153,7 +153,7 @@ def bench_model(args: argparse.Namespace) -> int:
     doc = {
         "matmul_gflops_fp32": round(peak_gflops, 1),
         "threads": torch.get_num_threads(),
-        "predictor_default_backend": runner_default(),
+        "predictor_default_backend": resolve().value,
         "methods": rows,
     }
     head = (f"{'method':<14} {'backend':<7} {'params':>9} {'MFLOP/win':>10} {'p50 ms':>7} {'p99 ms':>7} "
@@ -170,9 +170,3 @@ def bench_model(args: argparse.Namespace) -> int:
                      f"{r['added_mpjpe_h_mm']:>12.5f}")  # fmt: skip
     emit(doc, as_json=args.json, text="\n".join(lines))
     return 0
-
-
-def runner_default() -> str:
-    from model.runtime import Backend, onnx_available
-
-    return (Backend.ONNX if onnx_available() else Backend.TORCH).value

@@ -86,7 +86,7 @@ def settings_from(args: argparse.Namespace):
     try:
         return Settings(**given)
     except ValidationError as e:
-        from server.app import describe_errors
+        from server.schemas import describe_errors
 
         raise ValueError(f"settings: {describe_errors(list(e.errors()))[0]}") from None
 

@@ -140,11 +140,16 @@ def onnx_available() -> bool:
     return True
 
 
-def runner(model: nn.Module, backend: Backend | str = Backend.AUTO, threads: int = 0):
-    """A callable (human, keypoints, category) → outputs for `model`, on the asked backend."""
+def resolve(backend: Backend | str = Backend.AUTO) -> Backend:
+    """The backend `backend` names: AUTO is ONNX where ONNX Runtime is installed, else TORCH."""
     backend = Backend(backend)
     if backend is Backend.AUTO:
-        backend = Backend.ONNX if onnx_available() else Backend.TORCH
-    if backend is Backend.ONNX:
+        return Backend.ONNX if onnx_available() else Backend.TORCH
+    return backend
+
+
+def runner(model: nn.Module, backend: Backend | str = Backend.AUTO, threads: int = 0):
+    """A callable (human, keypoints, category) → outputs for `model`, on the asked backend."""
+    if resolve(backend) is Backend.ONNX:
         return OnnxRunner(model, threads)
     return TorchRunner(model)

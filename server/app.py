@@ -20,7 +20,6 @@ from fastapi import Depends, FastAPI, HTTPException, Request, WebSocket
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import JSONResponse, Response
-from pydantic import TypeAdapter, ValidationError
 
 from capture.objects import Category
 from model import Predictor
@@ -28,7 +27,7 @@ from server import schemas
 from server.batcher import Answer, MicroBatcher
 from server.convert import delta_from_model, from_model, to_model
 from server.metrics import Metrics
-from server.schemas import dumps
+from server.schemas import describe_errors, dumps
 from server.settings import Settings
 
 log = logging.getLogger("hogcn.server")
@@ -175,41 +174,6 @@ def window_arrays(w: schemas.Window, up: str, units: str) -> tuple[np.ndarray, n
     return to_model(np.asarray(w.human), up, units), to_model(
         np.asarray(w.object_keypoints), up, units
     )
-
-
-def describe_errors(errors: list[dict]) -> tuple[str, list[dict]]:
-    """Pydantic errors → one readable line naming each field and value, and a compact list."""
-    parts, compact = [], []
-    for e in errors[:10]:
-        loc = list(e.get("loc") or ())
-        if loc and loc[0] == "body":
-            loc = loc[1:]
-        field = _field_path(loc) or "body"
-        value = _short(e.get("input"))
-        parts.append(f"{field}: {e.get('msg')} (got {value})")
-        compact.append({"field": field, "message": e.get("msg"), "value": value})
-    more = f" (and {len(errors) - 10} more)" if len(errors) > 10 else ""
-    return "; ".join(parts) + more, compact
-
-
-def _field_path(loc: list) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif part in ("hello", "window", "frame") and not out:
-            continue  # the discriminated union's tag
-        else:
-            out += ("." if out else "") + str(part)
-    return out
-
-
-def _short(value, limit: int = 120) -> str:
-    try:
-        text = json.dumps(value)
-    except (TypeError, ValueError):
-        text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class BodyLimit:
@@ -429,8 +393,3 @@ by a `StreamPrediction`, a bad message by a `StreamError` (the stream stays open
 `max_message_bytes`, 1013 the server is at its stream limit or not ready. With an API key set,
 send `Authorization: Bearer KEY` or `?token=KEY`. The message schemas are in components.
 """
-
-
-# Re-exported for server.stream.
-CLIENT_MESSAGE = TypeAdapter(schemas.ClientMessage)
-__all__ = ["CLIENT_MESSAGE", "Service", "ValidationError", "create_app"]

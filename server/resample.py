@@ -60,7 +60,7 @@ class Resampler:
             self.next_t = t
         # After a pause longer than the longest gap, the grid restarts at this frame: no window
         # reaches back across the pause.
-        if t - self.times[-2 if len(self.times) > 1 else -1] > self.gap_max and len(self.times) > 1:
+        if len(self.times) > 1 and t - self.times[-2] > self.gap_max:
             self.samples.clear()
             self.next_t = t
         out = []

@@ -5,10 +5,11 @@ A window is what `Predictor.predict` takes for one sample, in the caller's axes 
 A prediction is the next 10 frames, in the same axes and units.
 """
 
+import json
 from typing import Annotated, Literal
 
 import orjson
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, TypeAdapter
 
 from capture.objects import resolve_category
 
@@ -145,6 +146,7 @@ class FrameMessage(BaseModel):
 
 
 ClientMessage = Annotated[Hello | WindowMessage | FrameMessage, Field(discriminator="type")]
+CLIENT_MESSAGE = TypeAdapter(ClientMessage)
 
 
 # Server → client.
@@ -178,3 +180,38 @@ class StreamError(BaseModel):
 
 
 WEBSOCKET_SCHEMAS = (Hello, WindowMessage, FrameMessage, Ready, StreamPrediction, StreamError)
+
+
+def describe_errors(errors: list[dict]) -> tuple[str, list[dict]]:
+    """Pydantic errors → one readable line naming each field and value, and a compact list."""
+    parts, compact = [], []
+    for e in errors[:10]:
+        loc = list(e.get("loc") or ())
+        if loc and loc[0] == "body":
+            loc = loc[1:]
+        field = _field_path(loc) or "body"
+        value = _short(e.get("input"))
+        parts.append(f"{field}: {e.get('msg')} (got {value})")
+        compact.append({"field": field, "message": e.get("msg"), "value": value})
+    more = f" (and {len(errors) - 10} more)" if len(errors) > 10 else ""
+    return "; ".join(parts) + more, compact
+
+
+def _field_path(loc: list) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part in ("hello", "window", "frame") and not out:
+            continue  # the discriminated union's tag
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def _short(value, limit: int = 120) -> str:
+    try:
+        text = json.dumps(value)
+    except (TypeError, ValueError):
+        text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

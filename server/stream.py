@@ -59,9 +59,6 @@ class StreamSession:
         self.id: int | None = None
 
     async def run(self) -> None:
-        from server.app import CLIENT_MESSAGE
-
-        self.adapter = CLIENT_MESSAGE
         await self.ws.accept()
         s = self.settings
         token = self.ws.headers.get("authorization") or (
@@ -134,11 +131,9 @@ class StreamSession:
             if self.hello is None and kind != "hello":
                 raise ClosingError(1008, 'the first message must be {"type": "hello", ...}')
             try:
-                msg = self.adapter.validate_python(raw)
+                msg = schemas.CLIENT_MESSAGE.validate_python(raw)
             except ValidationError as e:
-                from server.app import describe_errors
-
-                detail, _ = describe_errors(list(e.errors()))
+                detail, _ = schemas.describe_errors(list(e.errors()))
                 ids = {
                     k: raw[k]
                     for k in ("seq", "frame")

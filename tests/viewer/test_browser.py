@@ -6,6 +6,7 @@ installs it (`make test` installs it where it can)."""
 import re
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ import pytest
 from server.launch import free_port, serve
 from tests.viewer.cdp import chromium, screenshot
 
-TOOLS = __import__("pathlib").Path(__file__).resolve().parents[3] / "shared" / "tools"
+TOOLS = Path(__file__).resolve().parents[3] / "shared" / "tools"
 BOX = "0,0,930,800"  # the scene, left of the GUI panel (1280 × 800 shots)
 
 
