@@ -7,7 +7,7 @@ import os
 import sys
 from collections.abc import Sequence
 
-from hogcn import bench, cmd_data, cmd_descriptors, cmd_model, cmd_serve, robot
+from hogcn import bench, cmd_data, cmd_descriptors, cmd_model, cmd_natnet, cmd_serve, robot
 
 
 class UsageError(Exception):
@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmd_data.register(sub)
     cmd_model.register(sub)
     cmd_serve.register(sub)
+    cmd_natnet.register(sub)
     robot.register(sub)
     bench.register(sub)
     return parser
