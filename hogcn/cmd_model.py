@@ -16,6 +16,16 @@ def register(sub) -> None:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto")
     t.add_argument("--init", type=Path, help="start from this checkpoint (fine-tuning)")
+    t.add_argument(
+        "--lr",
+        type=float,
+        default=1e-3,
+        help="Adam's learning rate (the paper's 1e-3; lower to fine-tune)",
+    )
+    t.add_argument(
+        "--split", choices=["take", "window"], default="take",
+        help="validation split by take (default) or by window (few takes: a lab's own)",
+    )  # fmt: skip
     t.add_argument("--max-epochs", type=int, default=40)
     t.add_argument("--patience", type=int, default=4)
     t.add_argument("--max-minutes", type=float, default=60.0)
@@ -53,7 +63,7 @@ def train(args: argparse.Namespace) -> int:
     from model.train import train as run
 
     config = TrainConfig(seed=args.seed, device=args.device, max_epochs=args.max_epochs, patience=args.patience,
-                         max_minutes=args.max_minutes)  # fmt: skip
+                         max_minutes=args.max_minutes, lr=args.lr, split=args.split)  # fmt: skip
     result = run(
         parse_method(args.model),
         args.data,

@@ -176,6 +176,21 @@ def train(
     train_set = prepare(windows.subset(np.flatnonzero(splits == Split.TRAIN)))
     val_set = prepare(windows.subset(np.flatnonzero(splits == Split.VAL)))
 
+    start_from = None
+    if init is not None:  # fine-tuning: the starting checkpoint fixes the architecture
+        start_from = load_checkpoint(init)
+        if start_from["method"] != method.value:
+            raise ValueError(
+                f"init checkpoint {init} is a {start_from['method']!r} model; it cannot start a "
+                f"{method.value!r} run"
+            )
+        if start_from.get("descriptor_hash") not in (None, descriptors.hash):
+            raise ValueError(
+                f"init checkpoint {init} was trained with descriptor cache "
+                f"{start_from['descriptor_hash']}, this run has {descriptors.hash}: fine-tune "
+                "with the cache the checkpoint was trained with"
+            )
+        model_config = start_from["model_config"] if model_config is None else model_config
     model, cfg_dict = build(method, descriptors, model_config)
     model.to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
@@ -186,13 +201,23 @@ def train(
         "train_windows": len(train_set),
         "val_windows": len(val_set),
     }
+    if start_from is not None:
+        meta["init"] = {
+            "checkpoint": str(init),
+            "data_hash": start_from.get("data_hash"),
+            "val_metrics": start_from.get("val_metrics"),
+        }
     start_epoch, best, best_epoch, history = 0, math.inf, -1, []
     last = run_dir / "last.pt"
-    if init is not None:
-        model.load_state_dict(load_checkpoint(init)["state_dict"])
-    elif last.is_file():  # resume
+    resumed = False
+    if last.is_file():  # resume (a fine-tuning run too: its own progress wins over the init)
         doc = load_checkpoint(last)
-        if doc["method"] == method.value and doc.get("data_hash") == meta["data_hash"]:
+        if (
+            doc["method"] == method.value
+            and doc.get("data_hash") == meta["data_hash"]
+            and doc.get("init") == meta.get("init")
+        ):
+            resumed = True
             model.load_state_dict(doc["state_dict"])
             optimizer.load_state_dict(doc["optimizer"])
             start_epoch, best, best_epoch = (
@@ -201,6 +226,8 @@ def train(
                 doc["best_epoch"],
             )
             history = doc["history"]
+    if start_from is not None and not resumed:
+        model.load_state_dict(start_from["state_dict"])
     # Skip the shuffles of epochs already done, so a resumed run sees the same batches.
     for _ in range(start_epoch):
         rng.permutation(len(train_set))

@@ -155,3 +155,43 @@ def test_window_dataset_serves_canonical_windows(paper_sample_path, tmp_path):
     # Canonical: the hips at frame K stand over the origin.
     assert torch.allclose(item["human_in"][:2, -1, 0], torch.zeros(2), atol=1e-5)
     assert list((tmp_path).glob("windows-*.npz")), "windows are cached beside the takes"
+
+
+def test_fine_tuning_starts_from_the_checkpoint(tmp_path):
+    """`--init`: the fine-tuning run takes the checkpoint's architecture and weights (its first
+    validation loss is the pretrained model's, far below a fresh model's), records where it
+    started, and refuses a checkpoint of another method."""
+    from capture.synth.synthesize import synthesize_dataset
+
+    base = synthesize_dataset(tmp_path / "base", n_takes=6, seed=5, workers=2).parent
+    lab = synthesize_dataset(tmp_path / "lab", n_takes=4, seed=9, workers=2).parent
+    small = {
+        "human_channels": 16,
+        "object_channels": 16,
+        "fusion_channels": 16,
+        "head_channels": 16,
+    }
+    quick = TrainConfig(max_epochs=4, patience=4, split="window")
+    pre = tmp_path / "pre.pt"
+    train(Method.HOGCN, base, pre, quick, model_config=small, progress=False)
+    one = TrainConfig(max_epochs=1, patience=1, split="window", lr=1e-4)
+    fresh = tmp_path / "fresh.pt"
+    train(Method.HOGCN, lab, fresh, one, model_config=small, progress=False)
+    tuned = tmp_path / "tuned.pt"
+    train(Method.HOGCN, lab, tuned, one, init=pre, progress=False)  # no model_config: the init's
+    doc = load_checkpoint(tuned)
+    assert doc["model_config"]["fusion_channels"] == 16
+    assert doc["init"]["checkpoint"] == str(pre)
+    assert doc["init"]["data_hash"] == load_checkpoint(pre)["data_hash"] != doc["data_hash"]
+    assert doc["val_metrics"]["loss"] < 0.95 * load_checkpoint(fresh)["val_metrics"]["loss"]
+
+    def distance(a, b):  # over the learned weights (U and the graphs are fixed buffers)
+        sa, sb = load_checkpoint(a)["state_dict"], load_checkpoint(b)["state_dict"]
+        keys = [k for k in sa if sa[k].is_floating_point() and k.endswith("weight")]
+        return sum(float((sa[k] - sb[k]).norm() ** 2) for k in keys) ** 0.5
+
+    assert distance(tuned, pre) < 0.2 * distance(fresh, pre)
+    with pytest.raises(
+        ValueError, match=r"is a 'hogcn' model; it cannot start a 'hogcn-nodesc' run"
+    ):
+        train(Method.HOGCN_NODESC, lab, tmp_path / "x.pt", one, init=pre, progress=False)
