@@ -41,6 +41,10 @@ def register(sub) -> None:
     s.add_argument(
         "--workers", type=int, default=2, help="processes (the result does not depend on it)"
     )
+    s.add_argument(
+        "--cruise-fraction", type=float, default=0.0,
+        help="share of pushes, pulls and moves at a steady speed rather than minimum jerk (default 0)",
+    )  # fmt: skip
     s.add_argument("--json", action="store_true", help="print one JSON document")
     s.set_defaults(run=synth)
 
@@ -130,7 +134,7 @@ def synth(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     with tqdm(total=args.takes, desc="synth", unit="take", leave=False) as bar:
         manifest = synthesize_dataset(args.out, n_takes=args.takes, seed=args.seed, workers=args.workers,
-                                      progress=bar.update)  # fmt: skip
+                                      cruise_fraction=args.cruise_fraction, progress=bar.update)  # fmt: skip
     seconds = time.perf_counter() - start
     peak_mb = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                   resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024  # fmt: skip

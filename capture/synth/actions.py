@@ -4,7 +4,9 @@ An intent is a few keyframes of the object's pose relative to where it started, 
 frame at the start (x forward, away from the person, who stands at its back; y to the
 person's left; z up): a translation, and a rotation about a pivot. Between keyframes the
 intended pose follows a minimum-jerk profile. The object does not obey the intent: hands push
-toward it with bounded forces, and physics decides what the object does.
+toward it with bounded forces, and physics decides what the object does. An intent may
+instead cruise (`Intent.cruise` > 0): a smooth start over that fraction of a segment, a steady
+speed, and a smooth stop, as in a long steady push.
 
 Shape: translation (3,) metres, rotation vector (3,) radians, pivot (3,) metres (local frame).
 """
@@ -86,16 +88,31 @@ class Intent:
     keyframes: tuple[Keyframe, ...]
     pivot: tuple[float, float, float]  # the point the rotation turns about, local frame
     support: float  # share of the object's weight the hands carry by intent (1 when lifting)
+    cruise: float = 0.0  # 0: minimum jerk; else the ramp at each end of a segment, as a fraction
 
     def __post_init__(self) -> None:
         s = [k.s for k in self.keyframes]
         if s[0] != 0.0 or s[-1] != 1.0 or any(b <= a for a, b in pairwise(s)):
             raise ValueError(f"Intent keyframes must run from s = 0 to 1, increasing; got {s!r}")
+        if not 0.0 <= self.cruise < 0.5:
+            raise ValueError(f"Intent.cruise must be in [0, 0.5), got {self.cruise!r}")
 
 
 def _minimum_jerk(u: np.ndarray) -> np.ndarray:
     u = np.clip(u, 0.0, 1.0)
     return u**3 * (10 - 15 * u + 6 * u * u)
+
+
+def _cruise(u: np.ndarray, r: float) -> np.ndarray:
+    """Progress 0 → 1 whose speed rises as a half cosine over [0, r], holds, and falls over
+    [1 − r, 1]: the integral of that speed, normalised."""
+    u = np.clip(u, 0.0, 1.0)
+
+    def ramp(x):  # area under the rising half cosine from 0 to x (x ≤ r)
+        return (x - r / np.pi * np.sin(np.pi * x / r)) / 2
+
+    p = np.where(u < r, ramp(u), np.where(u <= 1 - r, r / 2 + (u - r), 1 - r - ramp(1 - u)))
+    return p / (1 - r)
 
 
 def intended_offset(intent: Intent, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -105,7 +122,8 @@ def intended_offset(intent: Intent, s: np.ndarray) -> tuple[np.ndarray, np.ndarr
     tr = np.array([k.translation for k in intent.keyframes], dtype=np.float64)
     rv = np.array([k.rotvec for k in intent.keyframes], dtype=np.float64)
     i = np.clip(np.searchsorted(ks, s, side="right") - 1, 0, len(ks) - 2)
-    u = _minimum_jerk((s - ks[i]) / (ks[i + 1] - ks[i]))[..., None]
+    phase = (s - ks[i]) / (ks[i + 1] - ks[i])
+    u = (_cruise(phase, intent.cruise) if intent.cruise else _minimum_jerk(phase))[..., None]
     # Keyframe rotations here share one axis per intent, so interpolating the vector is exact.
     return tr[i] + u * (tr[i + 1] - tr[i]), rv[i] + u * (rv[i + 1] - rv[i])
 
@@ -119,8 +137,12 @@ def _k(s, t=(0.0, 0.0, 0.0), r=(0.0, 0.0, 0.0)) -> Keyframe:
 FLOOR_SUPPORT = {Category.TRIPOD: 0.7}
 
 
-def make_intent(action: Action, model: ConceptualModel, rng: np.random.Generator) -> Intent:
-    """One draw of what a person doing `action` means the object to do."""
+def make_intent(
+    action: Action, model: ConceptualModel, rng: np.random.Generator, cruise_fraction: float = 0.0
+) -> Intent:
+    """One draw of what a person doing `action` means the object to do. With `cruise_fraction`
+    > 0, that share of pushes, pulls and moves cruise (the draw for it is made only then, so
+    that the default datasets do not change)."""
     kp = model.keypoints
     lo, hi = kp.min(0), kp.max(0)
     floor_z = lo[2]
@@ -134,8 +156,14 @@ def make_intent(action: Action, model: ConceptualModel, rng: np.random.Generator
             Action.MOVE_LEFT: (0, d, 0),
             Action.MOVE_RIGHT: (0, -d, 0),
         }[action]
+        cruise = 0.0
+        if cruise_fraction > 0 and u() < cruise_fraction:
+            cruise = u(0.15, 0.3)
         return Intent(
-            (_k(0), _k(1, direction)), centre, support=FLOOR_SUPPORT.get(model.category, 0.0)
+            (_k(0), _k(1, direction)),
+            centre,
+            support=FLOOR_SUPPORT.get(model.category, 0.0),
+            cruise=cruise,
         )
     if action in (Action.TILT_LEFT, Action.TILT_RIGHT, Action.TILT_FRONT, Action.TILT_BACK):
         a = np.radians(u(15, 30))

@@ -112,7 +112,7 @@ MANIPULATION_S = {
 }
 
 
-def synthesize_take(spec: TakeSpec, seed: int) -> Take:
+def synthesize_take(spec: TakeSpec, seed: int, cruise_fraction: float = 0.0) -> Take:
     rng = np.random.default_rng([seed, spec.index])
     actor, b = spec.actor, spec.actor.bones
     inst = CATALOGUE[spec.object_id]
@@ -137,7 +137,7 @@ def synthesize_take(spec: TakeSpec, seed: int) -> Take:
     extra = float(np.clip(rng.normal(5.8, 1.7), 3.4, 11.0)) - base
     idle = max(0.2, idle + 0.25 * extra)
     yaw0 = u(-np.pi, np.pi)
-    intent = make_intent(spec.action, model, rng)
+    intent = make_intent(spec.action, model, rng, cruise_fraction)
     grasp_local = grasp_points(model, spec.action)
     path_m, peak_z = _intended_stance_path(intent, model, grasp_local)
     # The person walks the object's way; at no more than their walking pace.
@@ -278,17 +278,26 @@ def take_name(spec: TakeSpec) -> str:
     return f"synth_{spec.index:04d}_{spec.actor.id}_{spec.object_id}_{spec.action.value}.npz"
 
 
-def _write(args: tuple[TakeSpec, int, str]) -> str:
-    spec, seed, out = args
+def _write(args: tuple[TakeSpec, int, str, float]) -> str:
+    spec, seed, out, cruise_fraction = args
     path = Path(out) / take_name(spec)
-    save(synthesize_take(spec, seed), path)
+    save(synthesize_take(spec, seed, cruise_fraction), path)
     return path.name
 
 
 def synthesize_dataset(
-    out: str | Path, *, n_takes: int = 508, seed: int = 0, workers: int = 1, progress=None
+    out: str | Path,
+    *,
+    n_takes: int = 508,
+    seed: int = 0,
+    workers: int = 1,
+    cruise_fraction: float = 0.0,
+    progress=None,
 ) -> Path:
-    """Write n_takes takes and a manifest into `out`."""
+    """Write n_takes takes and a manifest into `out`; `cruise_fraction` of the translations
+    cruise at a steady speed (`capture.synth.actions.Intent.cruise`; 0 by default)."""
+    if not 0.0 <= cruise_fraction <= 1.0:
+        raise ValueError(f"cruise_fraction must be in [0, 1], got {cruise_fraction!r}")
     if n_takes < 1:
         raise ValueError(f"n_takes must be at least 1, got {n_takes!r}")
     if workers < 1:
@@ -297,7 +306,7 @@ def synthesize_dataset(
     out.mkdir(parents=True, exist_ok=True)
     for old in out.glob("synth_*.npz"):
         old.unlink()
-    jobs = [(s, seed, str(out)) for s in dataset_specs(n_takes, seed)]
+    jobs = [(s, seed, str(out), cruise_fraction) for s in dataset_specs(n_takes, seed)]
     if workers == 1:
         for _ in map(_write, jobs):
             if progress:
@@ -307,7 +316,10 @@ def synthesize_dataset(
             for _ in pool.map(_write, jobs, chunksize=4):
                 if progress:
                     progress()
-    return write_manifest(out, {"generator": {"seed": seed, "n_takes": n_takes, "fps": FPS}})
+    generator = {"seed": seed, "n_takes": n_takes, "fps": FPS}
+    if cruise_fraction:
+        generator["cruise_fraction"] = cruise_fraction
+    return write_manifest(out, {"generator": generator})
 
 
 def describe(take: Take) -> str:

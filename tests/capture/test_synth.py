@@ -144,3 +144,23 @@ def test_cli_stats_and_windows(tiny):
     text = subprocess.run([*run, "windows", str(tiny), "--split", "window"], capture_output=True, text=True,
                           timeout=120).stdout  # fmt: skip
     assert "12,908" in text and "the paper's" in text
+
+
+def test_cruising_pushes_hold_a_steadier_speed():
+    """`cruise_fraction`: the same push spec, cruising, keeps a steadier object speed (peak over
+    mean while moving) than with minimum jerk, and the default (0) draws nothing extra."""
+    spec = next(s for s in dataset_specs(40, seed=2) if s.action is Action.PUSH_FORWARD)
+
+    def peak_over_mean(take):
+        c = take.object_keypoints.mean(1)
+        v = np.linalg.norm(np.diff(c, axis=0), axis=1) * take.fps
+        moving = v > 0.05
+        return v[moving].max() / v[moving].mean()
+
+    plain, cruising = synthesize_take(spec, 2), synthesize_take(spec, 2, cruise_fraction=1.0)
+    assert peak_over_mean(cruising) < 0.9 * peak_over_mean(plain)
+    np.testing.assert_array_equal(
+        synthesize_take(spec, 2, cruise_fraction=0.0).skeleton, plain.skeleton
+    )
+    with pytest.raises(ValueError, match=r"cruise_fraction must be in \[0, 1\], got 2"):
+        synthesize_dataset("/nonexistent", n_takes=1, cruise_fraction=2)
