@@ -45,6 +45,10 @@ def register(sub) -> None:
         "--cruise-fraction", type=float, default=0.0,
         help="share of pushes, pulls and moves at a steady speed rather than minimum jerk (default 0)",
     )  # fmt: skip
+    s.add_argument(
+        "--translation-scale", type=float, default=1.0,
+        help="stretch the distances of pushes, pulls and moves (default 1)",
+    )  # fmt: skip
     s.add_argument("--json", action="store_true", help="print one JSON document")
     s.set_defaults(run=synth)
 
@@ -134,7 +138,8 @@ def synth(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     with tqdm(total=args.takes, desc="synth", unit="take", leave=False) as bar:
         manifest = synthesize_dataset(args.out, n_takes=args.takes, seed=args.seed, workers=args.workers,
-                                      cruise_fraction=args.cruise_fraction, progress=bar.update)  # fmt: skip
+                                      cruise_fraction=args.cruise_fraction, translation_scale=args.translation_scale,
+                                      progress=bar.update)  # fmt: skip
     seconds = time.perf_counter() - start
     peak_mb = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                   resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024  # fmt: skip

@@ -138,11 +138,15 @@ FLOOR_SUPPORT = {Category.TRIPOD: 0.7}
 
 
 def make_intent(
-    action: Action, model: ConceptualModel, rng: np.random.Generator, cruise_fraction: float = 0.0
+    action: Action,
+    model: ConceptualModel,
+    rng: np.random.Generator,
+    cruise_fraction: float = 0.0,
+    translation_scale: float = 1.0,
 ) -> Intent:
     """One draw of what a person doing `action` means the object to do. With `cruise_fraction`
     > 0, that share of pushes, pulls and moves cruise (the draw for it is made only then, so
-    that the default datasets do not change)."""
+    that the default datasets do not change); `translation_scale` stretches their distances."""
     kp = model.keypoints
     lo, hi = kp.min(0), kp.max(0)
     floor_z = lo[2]
@@ -150,6 +154,7 @@ def make_intent(
     u = rng.uniform
     if action in (Action.PUSH_FORWARD, Action.PULL_BACKWARD, Action.MOVE_LEFT, Action.MOVE_RIGHT):
         d = u(0.4, 0.9) if action in (Action.PUSH_FORWARD, Action.PULL_BACKWARD) else u(0.3, 0.6)
+        d *= translation_scale
         direction = {
             Action.PUSH_FORWARD: (d, 0, 0),
             Action.PULL_BACKWARD: (-d, 0, 0),

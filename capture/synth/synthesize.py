@@ -112,7 +112,9 @@ MANIPULATION_S = {
 }
 
 
-def synthesize_take(spec: TakeSpec, seed: int, cruise_fraction: float = 0.0) -> Take:
+def synthesize_take(
+    spec: TakeSpec, seed: int, cruise_fraction: float = 0.0, translation_scale: float = 1.0
+) -> Take:
     rng = np.random.default_rng([seed, spec.index])
     actor, b = spec.actor, spec.actor.bones
     inst = CATALOGUE[spec.object_id]
@@ -137,7 +139,7 @@ def synthesize_take(spec: TakeSpec, seed: int, cruise_fraction: float = 0.0) -> 
     extra = float(np.clip(rng.normal(5.8, 1.7), 3.4, 11.0)) - base
     idle = max(0.2, idle + 0.25 * extra)
     yaw0 = u(-np.pi, np.pi)
-    intent = make_intent(spec.action, model, rng, cruise_fraction)
+    intent = make_intent(spec.action, model, rng, cruise_fraction, translation_scale)
     grasp_local = grasp_points(model, spec.action)
     path_m, peak_z = _intended_stance_path(intent, model, grasp_local)
     # The person walks the object's way; at no more than their walking pace.
@@ -278,10 +280,10 @@ def take_name(spec: TakeSpec) -> str:
     return f"synth_{spec.index:04d}_{spec.actor.id}_{spec.object_id}_{spec.action.value}.npz"
 
 
-def _write(args: tuple[TakeSpec, int, str, float]) -> str:
-    spec, seed, out, cruise_fraction = args
+def _write(args: tuple[TakeSpec, int, str, float, float]) -> str:
+    spec, seed, out, cruise_fraction, translation_scale = args
     path = Path(out) / take_name(spec)
-    save(synthesize_take(spec, seed, cruise_fraction), path)
+    save(synthesize_take(spec, seed, cruise_fraction, translation_scale), path)
     return path.name
 
 
@@ -292,12 +294,16 @@ def synthesize_dataset(
     seed: int = 0,
     workers: int = 1,
     cruise_fraction: float = 0.0,
+    translation_scale: float = 1.0,
     progress=None,
 ) -> Path:
     """Write n_takes takes and a manifest into `out`; `cruise_fraction` of the translations
-    cruise at a steady speed (`capture.synth.actions.Intent.cruise`; 0 by default)."""
+    cruise at a steady speed (`capture.synth.actions.Intent.cruise`; 0 by default), and
+    `translation_scale` stretches their distances (1 by default)."""
     if not 0.0 <= cruise_fraction <= 1.0:
         raise ValueError(f"cruise_fraction must be in [0, 1], got {cruise_fraction!r}")
+    if not 0.1 <= translation_scale <= 5.0:
+        raise ValueError(f"translation_scale must be in [0.1, 5], got {translation_scale!r}")
     if n_takes < 1:
         raise ValueError(f"n_takes must be at least 1, got {n_takes!r}")
     if workers < 1:
@@ -306,7 +312,10 @@ def synthesize_dataset(
     out.mkdir(parents=True, exist_ok=True)
     for old in out.glob("synth_*.npz"):
         old.unlink()
-    jobs = [(s, seed, str(out), cruise_fraction) for s in dataset_specs(n_takes, seed)]
+    jobs = [
+        (s, seed, str(out), cruise_fraction, translation_scale)
+        for s in dataset_specs(n_takes, seed)
+    ]
     if workers == 1:
         for _ in map(_write, jobs):
             if progress:
@@ -319,6 +328,8 @@ def synthesize_dataset(
     generator = {"seed": seed, "n_takes": n_takes, "fps": FPS}
     if cruise_fraction:
         generator["cruise_fraction"] = cruise_fraction
+    if translation_scale != 1.0:
+        generator["translation_scale"] = translation_scale
     return write_manifest(out, {"generator": generator})
 
 

@@ -164,3 +164,17 @@ def test_cruising_pushes_hold_a_steadier_speed():
     )
     with pytest.raises(ValueError, match=r"cruise_fraction must be in \[0, 1\], got 2"):
         synthesize_dataset("/nonexistent", n_takes=1, cruise_fraction=2)
+
+
+def test_translation_scale_stretches_pushes_only():
+    from capture.synth.actions import make_intent
+
+    model = instance_model("box8")
+    for action, scaled in ((Action.PUSH_FORWARD, True), (Action.TILT_LEFT, False)):
+        a = make_intent(action, model, np.random.default_rng(1))
+        b = make_intent(action, model, np.random.default_rng(1), translation_scale=2.0)
+        ratio = 2.0 if scaled else 1.0
+        np.testing.assert_allclose(
+            np.array(b.keyframes[-1].translation), ratio * np.array(a.keyframes[-1].translation)
+        )
+        assert b.keyframes[-1].rotvec == a.keyframes[-1].rotvec
