@@ -1,9 +1,13 @@
 """`hogcn serve`: the prediction service (FastAPI on uvicorn) and, unless --no-viewer, the
-viser scene, in one process. Flags override `HOGCN_*` environment variables (server.settings)."""
+viser scene, in one process; or, with `--engine ray`, replicas of the same app on Ray Serve
+(server.ray_serve), without the viewer. Flags override `HOGCN_*` environment variables
+(server.settings)."""
 
 import argparse
 import logging
+import signal
 import sys
+import threading
 from pathlib import Path
 
 FLAGS = {  # flag → (settings field, type, help)
@@ -21,16 +25,35 @@ FLAGS = {  # flag → (settings field, type, help)
     ),
     "--max-streams": ("max_streams", int, "open WebSocket streams before 1013 (default 256)"),
     "--api-key": ("api_key", str, "bearer token required by HTTP and WebSocket"),
-    "--threads": ("threads", int, "inference threads (default: torch's)"),
+    "--threads": ("threads", int, "inference threads (default: torch's; ray: one per replica CPU)"),
+    "--replicas": ("replicas", int, "ray: replicas, each with its own model (default 2)"),
+    "--autoscale": (
+        "autoscale",
+        str,
+        "ray: autoscale between MIN:MAX replicas (overrides --replicas)",
+    ),
+    "--target-ongoing-requests": (
+        "target_ongoing_requests",
+        float,
+        "ray: requests (open streams included) per replica that autoscaling aims at (default 8)",
+    ),
+    "--replica-cpus": ("replica_cpus", float, "ray: CPUs reserved per replica (default 1)"),
 }
 
 
 def register(sub) -> None:
     s = sub.add_parser("serve", help="the prediction service (HTTP, WebSocket) and its viewer")
+    s.add_argument("--engine", dest="engine", choices=["uvicorn", "ray"], default=None,
+                   help="uvicorn (default): one process, with the viewer; ray: replicas on Ray "
+                        "Serve behind its HTTP proxy, without the viewer "
+                        "(pip install 'hogcn[ray]')")  # fmt: skip
     for flag, (field, kind, text) in FLAGS.items():
         s.add_argument(flag, dest=field, type=kind, default=None, help=text)
+    s.add_argument("--ray-address", default=None,
+                   help="ray: run on this Ray cluster (`auto`, or HEAD:6379) instead of starting "
+                        "a local Ray instance")  # fmt: skip
     s.add_argument("--no-viewer", dest="viewer", action="store_false", default=None,
-                   help="do not start the viser scene")  # fmt: skip
+                   help="do not start the viser scene (--engine ray never starts it)")  # fmt: skip
     s.add_argument("--cors", dest="cors_origins", action="append", default=None,
                    help="allow this browser origin (repeatable); closed by default")  # fmt: skip
     s.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
@@ -80,7 +103,7 @@ def settings_from(args: argparse.Namespace):
     from server.settings import Settings
 
     given = {f: getattr(args, f) for f, *_ in FLAGS.values() if getattr(args, f) is not None}
-    for f in ("viewer", "cors_origins"):
+    for f in ("viewer", "cors_origins", "engine"):
         if getattr(args, f, None) is not None:
             given[f] = getattr(args, f)
     try:
@@ -88,7 +111,11 @@ def settings_from(args: argparse.Namespace):
     except ValidationError as e:
         from server.schemas import describe_errors
 
-        raise ValueError(f"settings: {describe_errors(list(e.errors()))[0]}") from None
+        # A value given by flag is named by its flag; one from HOGCN_* by its field.
+        flags = {field: flag for flag, (field, *_) in FLAGS.items() if field in given}
+        errors = [{**x, "loc": (flags.get(x["loc"][0], x["loc"][0]), *x["loc"][1:])}
+                  if x.get("loc") else x for x in e.errors()]  # fmt: skip
+        raise ValueError(f"settings: {describe_errors(errors)[0]}") from None
 
 
 def preflight(settings) -> None:
@@ -106,12 +133,25 @@ def preflight(settings) -> None:
         load_checkpoint(settings.checkpoint or CHECKPOINTS / f"{method.value}.pt")
 
 
+RAY_ONLY = ("--replicas", "--autoscale", "--target-ongoing-requests", "--replica-cpus")
+
+
 def serve(args: argparse.Namespace) -> int:
+    settings = settings_from(args)
+    if settings.engine == "ray":
+        return serve_on_ray(args, settings)
+    given = [f for f in RAY_ONLY if getattr(args, FLAGS[f][0]) is not None]
+    if args.ray_address is not None:
+        given.append("--ray-address")
+    if given:
+        from hogcn.cli import UsageError
+
+        raise UsageError(f"{', '.join(given)}: only with --engine ray")
+
     import uvicorn
 
     from server.app import create_app
 
-    settings = settings_from(args)
     try:
         preflight(settings)
     except Exception as e:
@@ -131,6 +171,96 @@ def serve(args: argparse.Namespace) -> int:
     uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level,
                 ws_max_size=settings.max_message_bytes, ws_ping_interval=20)  # fmt: skip
     return 0
+
+
+def serve_on_ray(args: argparse.Namespace, settings) -> int:
+    """`hogcn serve --engine ray`: Ray Serve replicas until SIGINT or SIGTERM, then shut down."""
+    from hogcn.cli import UsageError
+
+    if args.demo:
+        raise UsageError("--demo draws in the viewer, which --engine ray does not start")
+    stop = _RaySignals()
+    try:
+        return _serve_on_ray(args, settings, stop)
+    finally:
+        stop.restore()
+
+
+def _serve_on_ray(args: argparse.Namespace, settings, stop: "_RaySignals") -> int:
+    import os
+
+    from hogcn.cli import UsageError
+
+    try:
+        from server import ray_serve
+    except ImportError as e:
+        missing = (e.name or "").partition(".")[0]
+        if missing in ("capture", "descriptors", "model", "server", "viewer", "hogcn"):
+            raise
+        what = "which is not installed" if missing == "ray" else f"and {missing or e} is missing"
+        raise UsageError(
+            f"--engine ray needs Ray Serve, {what}: pip install 'hogcn[ray]'"
+        ) from None
+    try:
+        preflight(settings)
+    except Exception as e:
+        print(f"hogcn serve: cannot start: {e}", file=sys.stderr)
+        return 1
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(message)s")
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no reports leave the machine unasked
+    if stop.requested.is_set():
+        return 0
+    try:
+        started = ray_serve.start(settings, address=args.ray_address, log_level=args.log_level,
+                                  on_connected=stop.connected)  # fmt: skip
+    except KeyboardInterrupt:
+        print("hogcn serve: stopped while starting", file=sys.stderr)
+        return 0
+    except Exception as e:
+        print(f"hogcn serve: cannot start on Ray: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+    stop.serving = True
+    span = settings.autoscale_range
+    replicas = f"{span[0]} to {span[1]} replicas" if span else f"{settings.replicas} replicas"
+    print(f"hogcn serve: {replicas} on Ray Serve, listening on {started.url} (ready after "
+          f"{started.seconds:.1f} s; Ctrl-C to stop)", file=sys.stderr, flush=True)  # fmt: skip
+    try:
+        while not stop.requested.wait(0.5):
+            pass
+    finally:
+        ray_serve.stop(started)
+    return 0
+
+
+class _RaySignals:
+    """SIGINT and SIGTERM under --engine ray. Until ray.init returns, a signal is noted and acted
+    on then (a half-started Ray instance leaves processes behind); while Serve starts, it abandons
+    the start (ray_serve.start undoes it); once serving, it stops cleanly. Taken even where SIGINT
+    came ignored (a background job), as uvicorn does, and taken back from ray.init, whose own
+    SIGTERM handler would end the process."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.requested = threading.Event()
+        self.ray_up = self.serving = False
+        self.previous = {sig: signal.signal(sig, self) for sig in self.SIGNALS}
+
+    def __call__(self, signum, frame) -> None:
+        self.requested.set()
+        if self.ray_up and not self.serving:
+            raise KeyboardInterrupt
+
+    def connected(self) -> None:
+        for sig in self.SIGNALS:
+            signal.signal(sig, self)
+        self.ray_up = True
+        if self.requested.is_set():
+            raise KeyboardInterrupt
+
+    def restore(self) -> None:
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
 
 
 DEMO = Path(__file__).resolve().parents[1] / "capture" / "demo"

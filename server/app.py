@@ -4,7 +4,8 @@
 
 At startup (lifespan) the model and the descriptor cache load in the background and the model is
 warmed up; /health/ready answers 503 until then, /health/live at once. Every window, from HTTP or
-a stream, goes through one micro-batcher (server.batcher).
+a stream, goes through one batcher: server.batcher's MicroBatcher, or another `Batcher` given to
+create_app (server.ray_serve gives each Ray Serve replica one built on `@serve.batch`).
 """
 
 import asyncio
@@ -24,7 +25,7 @@ from fastapi.responses import JSONResponse, Response
 from capture.objects import Category
 from model import Predictor
 from server import schemas
-from server.batcher import Answer, MicroBatcher
+from server.batcher import Answer, Batcher, BatcherFactory, MicroBatcher
 from server.convert import delta_from_model, from_model, to_model
 from server.metrics import Metrics
 from server.schemas import describe_errors, dumps
@@ -37,11 +38,17 @@ VERSION = "0.1.0"
 class Service:
     """What the app holds in memory: settings, the predictor, the batcher, the open streams."""
 
-    def __init__(self, settings: Settings, predictor: Predictor | None = None) -> None:
+    def __init__(
+        self,
+        settings: Settings,
+        predictor: Predictor | None = None,
+        batcher: BatcherFactory = MicroBatcher,
+    ) -> None:
         self.settings = settings
         self.metrics = Metrics()
         self.predictor = predictor
-        self.batcher: MicroBatcher | None = None
+        self.make_batcher = batcher
+        self.batcher: Batcher | None = None
         self.descriptors = None
         self.model_info: schemas.ModelInfo | None = None
         self.ready = False
@@ -80,7 +87,7 @@ class Service:
             log.error("the model did not load: %s", self.failure)
             return
         s = self.settings
-        self.batcher = MicroBatcher(self.predictor, self.metrics, s.max_batch, s.max_wait_ms)
+        self.batcher = self.make_batcher(self.predictor, self.metrics, s.max_batch, s.max_wait_ms)
         self.batcher.start()
         self.ready = True
         log.info("ready: %s %s (%s)", self.model_info.name, self.model_info.version,
@@ -221,13 +228,26 @@ async def _too_large(send, limit: int, size: int) -> None:
     await send({"type": "http.response.body", "body": body})
 
 
-def create_app(settings: Settings | None = None, predictor: Predictor | None = None) -> FastAPI:
+def create_app(
+    settings: Settings | None = None,
+    predictor: Predictor | None = None,
+    *,
+    batcher: BatcherFactory = MicroBatcher,
+    load_before_serving: bool = False,
+) -> FastAPI:
+    """The app. `load_before_serving`: the lifespan's startup returns only once the model is
+    loaded and warm, and fails if it does not load (under Ray Serve a replica gets requests only
+    after its startup; uvicorn instead binds at once and /health/ready says when)."""
     settings = settings or Settings()
-    service = Service(settings, predictor)
+    service = Service(settings, predictor, batcher)
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
         loading = asyncio.create_task(service.start())
+        if load_before_serving:
+            await loading
+            if not service.ready:
+                raise RuntimeError(_not_ready_text(service))
         yield
         loading.cancel()
         await service.stop()

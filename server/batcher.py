@@ -4,15 +4,20 @@ An idle batcher dispatches a window at once; windows that arrive while a forward
 and go together into the next one (up to `max_batch`). With `max_wait_ms` > 0 it also waits up to
 that long after the first window for a fuller batch. The forward pass runs in one worker thread,
 so the event loop keeps reading sockets meanwhile. A caller that goes away (its future cancelled)
-is skipped; one window that makes the model fail fails alone.
+is skipped; one window that makes the model fail fails alone (`forward`).
+
+The Service takes any `Batcher`; under Ray Serve each replica uses `server.ray_serve.ServeBatcher`,
+where `@serve.batch` does the gathering and `forward` the same forward pass.
 """
 
 import asyncio
 import contextlib
 import time
 from collections import deque
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -25,7 +30,7 @@ class Job:
     human: np.ndarray  # (10, 21, 3) metres, Z up
     keypoints: np.ndarray  # (10, 12, 3)
     object: str
-    future: asyncio.Future
+    future: asyncio.Future | None = None  # MicroBatcher's; @serve.batch keeps its own
     arrived: float = field(default_factory=time.perf_counter)
 
 
@@ -37,6 +42,21 @@ class Answer:
     moving: np.ndarray  # (10,)
     queue_ms: float
     batch_size: int
+
+
+class Batcher(Protocol):
+    """What the Service needs from a batcher: one window in, its answer out, batched inside."""
+
+    def start(self) -> None: ...
+
+    async def stop(self) -> None: ...
+
+    async def submit(self, human: np.ndarray, keypoints: np.ndarray, obj: str) -> Answer: ...
+
+
+# How the Service builds its batcher once the model is loaded: (predictor, metrics, max_batch,
+# max_wait_ms) → Batcher. MicroBatcher itself is one.
+BatcherFactory = Callable[[Predictor, Metrics, int, float], Batcher]
 
 
 class MicroBatcher:
@@ -68,7 +88,7 @@ class MicroBatcher:
         return len(self._queue)
 
     async def submit(self, human: np.ndarray, keypoints: np.ndarray, obj: str) -> Answer:
-        job = Job(human, keypoints, obj, asyncio.get_running_loop().create_future())
+        job = Job(human, keypoints, obj, future=asyncio.get_running_loop().create_future())
         self._queue.append(job)
         self._wake.set()
         return await job.future
@@ -95,36 +115,45 @@ class MicroBatcher:
             if not batch:
                 continue
             started = time.perf_counter()
-            try:
-                out = await loop.run_in_executor(self._executor, self._forward, batch)
-                results: list[Answer | BaseException] = [
-                    _answer(out, i, started - job.arrived, len(batch))
-                    for i, job in enumerate(batch)
-                ]
-            except Exception:  # one bad window must not cost the others their answer
-                results = []
-                for job in batch:
-                    try:
-                        one = await loop.run_in_executor(self._executor, self._forward, [job])
-                        results.append(_answer(one, 0, started - job.arrived, 1))
-                    except Exception as e:
-                        results.append(e)
+            results = await loop.run_in_executor(
+                self._executor, forward, self.predictor, batch, started
+            )
             self.metrics.batch_size.observe(len(batch))
             for job, r in zip(batch, results, strict=True):
                 if job.future.done():
                     continue
-                if isinstance(r, BaseException):
+                if isinstance(r, Exception):
                     job.future.set_exception(r)
                 else:
                     self.metrics.queue_time.observe(r.queue_ms / 1e3)
                     job.future.set_result(r)
 
-    def _forward(self, batch: list[Job]) -> Prediction:
-        return self.predictor.predict(
-            np.stack([j.human for j in batch]),
-            np.stack([j.keypoints for j in batch]),
-            [j.object for j in batch],
-        )
+
+def forward(predictor: Predictor, jobs: Sequence[Job], started: float) -> list[Answer | Exception]:
+    """Blocking: one forward pass over the jobs' windows, an answer (or its error) per job.
+
+    If the batch fails, each window is predicted alone, so one bad window fails alone and costs
+    the others nothing. `started`: when the batch left the queue (perf_counter seconds).
+    """
+    try:
+        out = _predict(predictor, jobs)
+        return [_answer(out, i, started - j.arrived, len(jobs)) for i, j in enumerate(jobs)]
+    except Exception:
+        results: list[Answer | Exception] = []
+        for j in jobs:
+            try:
+                results.append(_answer(_predict(predictor, [j]), 0, started - j.arrived, 1))
+            except Exception as e:
+                results.append(e)
+        return results
+
+
+def _predict(predictor: Predictor, jobs: Sequence[Job]) -> Prediction:
+    return predictor.predict(
+        np.stack([j.human for j in jobs]),
+        np.stack([j.keypoints for j in jobs]),
+        [j.object for j in jobs],
+    )
 
 
 def _answer(p: Prediction, i: int, queue_s: float, batch_size: int) -> Answer:

@@ -1,9 +1,11 @@
 """The service's settings: one object, from flags (`hogcn serve --port …`) and `HOGCN_*`
 environment variables (`HOGCN_PORT=9000`, `HOGCN_API_KEY=…`); flags win."""
 
+import re
 from pathlib import Path
+from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -34,3 +36,38 @@ class Settings(BaseSettings):
     api_key: str | None = None  # bearer token for HTTP and WebSocket; none: open
     cors_origins: list[str] = []  # closed unless configured
     threads: int = Field(0, ge=0)  # inference threads; 0: torch's default
+    # Scale-out (`hogcn serve --engine ray`, server.ray_serve): replicas of the app on Ray Serve,
+    # each with its own model. A fixed number of replicas, or autoscaling between "MIN:MAX" that
+    # aims at `target_ongoing_requests` per replica (an open WebSocket stream counts as one).
+    engine: Literal["uvicorn", "ray"] = "uvicorn"
+    replicas: int = Field(2, ge=1, le=1024)
+    autoscale: str | None = None  # "MIN:MAX"; overrides `replicas`
+    target_ongoing_requests: float = Field(8.0, gt=0)
+    replica_cpus: float = Field(1.0, gt=0)  # Ray CPUs per replica: 1 lets two replicas fit 2 cores
+
+    @field_validator("autoscale")
+    @classmethod
+    def _min_max(cls, v: str | None) -> str | None:
+        if v is None:
+            return v
+        m = re.fullmatch(r"\s*(\d+)\s*:\s*(\d+)\s*", v)
+        if not m:
+            raise ValueError("expected MIN:MAX replicas, e.g. 1:4")
+        low, high = int(m[1]), int(m[2])
+        if low > high:
+            raise ValueError(f"MIN ({low}) is over MAX ({high})")
+        if high < 1:
+            raise ValueError("MAX must be at least 1 replica")
+        return f"{low}:{high}"
+
+    @property
+    def autoscale_range(self) -> tuple[int, int] | None:
+        """(min, max) replicas when autoscaling, else None."""
+        if self.autoscale is None:
+            return None
+        low, high = self.autoscale.split(":")
+        return int(low), int(high)
+
+    @property
+    def max_replicas(self) -> int:
+        return self.autoscale_range[1] if self.autoscale else self.replicas
