@@ -20,9 +20,10 @@ def register(sub) -> None:
     d.add_argument("--json", action="store_true", help="print one JSON document")
     d.set_defaults(run=bench_descriptors)
     register_model(bsub)
-    from hogcn import bench_server
+    from hogcn import bench_http, bench_server
 
     bench_server.register(bsub)
+    bench_http.register(bsub)
 
 
 def _best_of(repeats: int, fn) -> float:
