@@ -94,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
     import asyncio
     import json
 
+    from websockets.exceptions import ConnectionClosed
+
     from capture.natnet import NatNetClient
     from hogcn.cli import UsageError, emit
     from server.natnet_bridge import bridge
@@ -124,8 +126,14 @@ def run(args: argparse.Namespace) -> int:
                    token=args.token, duration_s=args.duration, max_frames=args.frames,
                    idle_timeout_s=args.idle_timeout, on_reply=on_reply)
         )  # fmt: skip
-    except TimeoutError as e:
+    except TimeoutError as e:  # Motive silent (its message says what to check)
         print(f"hogcn natnet: error: {e}", file=sys.stderr)
+        return 1
+    except ConnectionClosed as e:
+        print(f"hogcn natnet: error: the service closed the stream ({e})", file=sys.stderr)
+        return 1
+    except OSError as e:  # the service is not there, or refused the stream
+        print(f"hogcn natnet: error: cannot reach {args.server}: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         return 130

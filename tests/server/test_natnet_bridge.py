@@ -90,6 +90,9 @@ def test_bridge_errors_name_the_problem(server, demo_take, tmp_path):
             "no rigid body 'Chair' in the stream; skeletons: Actor; rigid bodies: Object"
             in r.stderr
         )
+        r = _hogcn("natnet", "--server", f"ws://127.0.0.1:{free_port()}/stream",
+                   "--natnet-server", f"127.0.0.1:{port}", "--object", "box7", "--frames", "10")  # fmt: skip
+        assert r.returncode == 1 and "cannot reach ws://127.0.0.1:" in r.stderr, r.stderr
     finally:
         sim.terminate()
         sim.wait(10)
