@@ -14,8 +14,10 @@ one-hot control, in one module.
 Variants (`Variant`): HOGCN as above; NODESC drops U from the object encoder and weights the
 frame-K keypoints (36 values) in the pooling instead (§V); it still knows the category through
 graph H+O, whose keypoint links are the category's conceptual model's; BASEGCN sees the human alone, on H,
-with no object branch or pooling (§V); ONEHOT replaces U by a one-hot category code, so that a
-gain of HOGCN over it is the physics in U, not the category.
+with no object branch or pooling (§V); ONEHOT replaces U by a one-hot category code of U's size
+(D entries, each category a block of D/6 ones, standardised as U is), so that the pooling and
+the head see as many values as HOGCN's and a gain of HOGCN over it is the physics in U, not
+the category.
 
 Shape: inputs in the canonical frame (model.canonical), metres; the internal layout is
 (N, C, T, V). Outputs: human (N, 10, 21, 3), delta (N, 10, 6), moving_logit (N, 10).
@@ -120,6 +122,8 @@ class HOGCN(nn.Module):
         # part of the model (they travel in the checkpoint).
         U = torch.as_tensor(descriptors, dtype=torch.float32)
         self.register_buffer("U", (U - U.mean()) / U.std())
+        code = torch.kron(torch.eye(len(Category)), torch.ones(1, D // len(Category)))  # (6, D)
+        self.register_buffer("code", (code - code.mean()) / code.std(), persistent=False)
         self.register_buffer("A_h", torch.as_tensor(human_graph()))
         self.register_buffer("A_ho", torch.as_tensor(human_object_graphs()))
 
@@ -130,7 +134,7 @@ class HOGCN(nn.Module):
         self.uses_object = v is not Variant.BASEGCN
         context = {
             Variant.HOGCN: D,
-            Variant.ONEHOT: len(Category),
+            Variant.ONEHOT: D,
             Variant.NODESC: 0,
             Variant.BASEGCN: 0,
         }[v]
@@ -155,7 +159,7 @@ class HOGCN(nn.Module):
         # Object head: weighted pooling over the descriptor (or the frame-K keypoints), ST fusion.
         self.pooled_size = {
             Variant.HOGCN: D,
-            Variant.ONEHOT: len(Category),
+            Variant.ONEHOT: D,
             Variant.NODESC: 36,
             Variant.BASEGCN: 0,
         }[v]
@@ -233,9 +237,9 @@ class HOGCN(nn.Module):
         }
 
     def _context(self, category: torch.Tensor) -> torch.Tensor:
-        """U (standardised) or the one-hot code of each window's category: (N, D) or (N, 6)."""
+        """U or the block one-hot code of each window's category, standardised: (N, D)."""
         if self.config.variant is Variant.ONEHOT:
-            return nn.functional.one_hot(category, len(Category)).float()
+            return self.code[category]
         return self.U[category]
 
 
