@@ -49,9 +49,9 @@ data: $(DATA)/manifest.json
 # with seeds 1 and 2 too; each run stops early (patience 4) or after 30 minutes.
 LEARNED := hogcn hogcn-nodesc basegcn hogcn-onehot cte cahmp
 train: $(DATA)/manifest.json
-	for m in $(LEARNED); do $(BIN)/hogcn train --model $$m --data $(DATA) --out model/checkpoints/$$m.pt --seed 0 --max-minutes 30 || exit 1; done
+	for m in $(LEARNED); do $(BIN)/hogcn train --model $$m --data $(DATA) --out model/checkpoints/$$m.pt --seed 0 --max-minutes 90 || exit 1; done
 	for s in 1 2; do for m in hogcn hogcn-nodesc; do \
-	  $(BIN)/hogcn train --model $$m --data $(DATA) --out model/checkpoints/$$m-seed$$s.pt --seed $$s --max-minutes 30 || exit 1; done; done
+	  $(BIN)/hogcn train --model $$m --data $(DATA) --out model/checkpoints/$$m-seed$$s.pt --seed $$s --max-minutes 90 || exit 1; done; done
 
 evaluate: $(DATA)/manifest.json
 	$(BIN)/hogcn eval --data $(DATA) --out results
