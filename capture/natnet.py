@@ -572,7 +572,7 @@ class NatNetClient:
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             sock.bind(("", self.data_port or self.info.data_port))
-            iface = socket.inet_aton("0.0.0.0" if self.local_ip == "0.0.0.0" else self.local_ip)
+            iface = socket.inet_aton(self.local_ip)  # 0.0.0.0: the interface the kernel picks
             sock.setsockopt(
                 socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, socket.inet_aton(group) + iface
             )

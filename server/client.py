@@ -77,6 +77,12 @@ def _points(a) -> list:
     return [None if np.isnan(p).any() else p.tolist() for p in a]
 
 
+def percentile_ms(latencies_ms, q: float) -> float | None:
+    """The q-th percentile of latencies, rounded to the microsecond; None when there are none."""
+    lat = np.asarray(latencies_ms)
+    return round(float(np.percentile(lat, q)), 3) if len(lat) else None
+
+
 @dataclass
 class ReplayResult:
     frames: int = 0
@@ -84,15 +90,14 @@ class ReplayResult:
     latencies_ms: list = field(default_factory=list)
 
     def summary(self) -> dict:
-        lat = np.asarray(self.latencies_ms)
         kinds = [r["type"] for r in self.replies]
         return {
             "frames_sent": self.frames,
             "predictions": kinds.count("prediction"),
             "errors": kinds.count("error"),
             "dropped": max((r.get("dropped", 0) for r in self.replies), default=0),
-            "round_trip_p50_ms": round(float(np.percentile(lat, 50)), 3) if len(lat) else None,
-            "round_trip_p99_ms": round(float(np.percentile(lat, 99)), 3) if len(lat) else None,
+            "round_trip_p50_ms": percentile_ms(self.latencies_ms, 50),
+            "round_trip_p99_ms": percentile_ms(self.latencies_ms, 99),
         }
 
 

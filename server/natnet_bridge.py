@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from capture.natnet import NatNetClient, Subject
-from server.client import StreamClient
+from server.client import StreamClient, percentile_ms
 
 
 @dataclass
@@ -43,11 +43,6 @@ class BridgeResult:
     unparsed_datagrams: int = 0
 
     def summary(self) -> dict:
-        lat = np.asarray(self.latencies_ms)
-
-        def pct(q):
-            return round(float(np.percentile(lat, q)), 3) if len(lat) else None
-
         return {
             "server_app": self.server_app,
             "natnet_version": self.natnet_version,
@@ -61,8 +56,8 @@ class BridgeResult:
             "errors": self.replies.get("error", 0),
             "dropped": self.dropped,
             "unparsed_datagrams": self.unparsed_datagrams,
-            "latency_p50_ms": pct(50),
-            "latency_p99_ms": pct(99),
+            "latency_p50_ms": percentile_ms(self.latencies_ms, 50),
+            "latency_p99_ms": percentile_ms(self.latencies_ms, 99),
         }
 
 
