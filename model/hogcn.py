@@ -102,12 +102,10 @@ class STGConv(nn.Module):
 
     def forward(self, x: torch.Tensor, A: torch.Tensor) -> torch.Tensor:
         N, _, T, V = x.shape
-        y = self.spatial(x).view(N, self.k, -1, T, V)  # (N, K, C_out, T, V)
-        y = (
-            torch.einsum("nkctv,kvw->nctw", y, A)
-            if A.dim() == 3
-            else torch.einsum("nkctv,nkvw->nctw", y, A)
-        )
+        # Σ_k Σ_v y[n,k,c,t,v] A[(n,)k,v,w] as one (batched) matmul per partition and a sum: the
+        # same function as the einsum, which ONNX Runtime runs 1.1–1.5× slower.
+        y = self.spatial(x).view(N, self.k, -1, V)  # (N, K, C_out·T, V)
+        y = torch.matmul(y, A).sum(1).view(N, -1, T, A.shape[-1])  # (N, C_out, T, W)
         return self.relu(self.temporal(y) + self.residual(x))
 
 

@@ -11,7 +11,9 @@ dict: human (N, 10, 21, 3), delta (N, 10, 6), moving_logit (N, 10), float32 tens
 
 import io
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from enum import StrEnum
+from functools import partial
 
 import numpy as np
 import torch
@@ -22,7 +24,8 @@ OUTPUTS = ("human", "delta", "moving_logit")
 # The largest difference from eager allowed at load, metres (human joints) or metres/radians (Δ):
 # far under the 1 mm of MPJPE the fast path may add.
 PROBE_TOLERANCE = 1e-4
-SINGLE_THREAD_MAX = 4  # batches up to this size run on one thread
+SINGLE_THREAD_MAX = 4  # batches up to this size run on the calling thread
+CHUNK = 16  # the most windows one thread runs at once (b256: 3,570 windows/s against 2,700 at 64)
 
 
 class Backend(StrEnum):
@@ -75,12 +78,14 @@ class OnnxRunner:
                 opset_version=17,
                 dynamo=False,
             )
-        # Two sessions of the same graph: a few windows run fastest on the calling thread alone
-        # (no pool to wake: 1.6 against 1.8 ms for one window on 2 cores), batches on all cores
-        # (64 windows: 35 against 47 ms).
-        threads = threads or torch.get_num_threads()
-        self.session = self._session(ort, buffer.getvalue(), threads)
-        self.single = self._session(ort, buffer.getvalue(), 1) if threads > 1 else self.session
+        # One single-threaded session. A batch is cut into chunks of at most CHUNK windows run
+        # side by side, one per thread (ONNX Runtime releases the GIL): on 2 cores that gives
+        # 1.1–1.3× the windows/s of one session with a 2-thread pool (whose threads meet at
+        # every operator), and small chunks stay in cache (README, "Speed"). A few windows run
+        # on the calling thread alone, with no thread to wake.
+        self.threads = threads or torch.get_num_threads()
+        self.session = self._session(ort, buffer.getvalue())
+        self.pool = ThreadPoolExecutor(self.threads, "onnx") if self.threads > 1 else None
         # A model that ignores an input (C-TE and CAHMP see no category) exports without it.
         self.inputs = [i.name for i in self.session.get_inputs()]
         self.onnx_bytes = len(buffer.getvalue())
@@ -92,20 +97,27 @@ class OnnxRunner:
             "keypoints_in": np.ascontiguousarray(keypoints.numpy(), dtype=np.float32),
             "category": np.ascontiguousarray(category.numpy(), dtype=np.int64),
         }
-        session = self.single if len(feed["human_in"]) <= SINGLE_THREAD_MAX else self.session
-        out = session.run(None, {k: feed[k] for k in self.inputs})
+        feed = {k: feed[k] for k in self.inputs}
+        n = len(human)
+        if n <= SINGLE_THREAD_MAX:
+            out = self.session.run(None, feed)
+        else:
+            step = min(CHUNK, -(-n // self.threads))
+            chunks = [{k: v[i : i + step] for k, v in feed.items()} for i in range(0, n, step)]
+            parts = (self.pool.map if self.pool else map)(partial(self.session.run, None), chunks)
+            out = [np.concatenate(p) for p in zip(*parts, strict=True)]
         return {k: torch.from_numpy(v) for k, v in zip(OUTPUTS, out, strict=True)}
 
     @staticmethod
-    def _session(ort, graph: bytes, threads: int):
+    def _session(ort, graph: bytes):
         options = ort.SessionOptions()
-        options.intra_op_num_threads = threads
+        options.intra_op_num_threads = 1
         options.inter_op_num_threads = 1
         options.log_severity_level = 3
         return ort.InferenceSession(graph, options, providers=["CPUExecutionProvider"])
 
     def _check_against(self, reference: TorchRunner) -> None:
-        for n in (1, 6):  # both sessions
+        for n in (1, 6, 2 * CHUNK + 3):  # the calling thread, the pool, uneven chunks
             self._check_batch(reference, n)
 
     def _check_batch(self, reference: TorchRunner, n: int) -> None:
