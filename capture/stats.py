@@ -94,6 +94,13 @@ def take_stats(take: Take) -> dict:
             else None
         )
         out["moving_fraction"] = float(moving.mean())
+        # The upper body against the pelvis while the object moves: gait sways the trunk and
+        # head (the released take: 0.14 m/s); a body that rides its pelvis rigidly shows ~0.
+        rel = skel[:, JOINT["Head"]] - skel[:, JOINT["Hip"]]
+        rel_speed = np.linalg.norm(np.gradient(rel, axis=0), axis=-1) * fps
+        out["head_against_hip_while_moving_mps"] = (
+            float(rel_speed[moving].mean()) if moving.any() else None
+        )
         if take.contact is not None:
             contact = take.contact[v].astype(bool)
             out |= _contact_stats(take, skel, kp, contact, fps)
@@ -156,6 +163,10 @@ def dataset_stats(takes: list[Take]) -> dict:
     if col("lowest_keypoint_m"):
         doc["lowest_keypoint_mm"] = 1000 * min(col("lowest_keypoint_m"))
         doc["moving_fraction"] = float(np.mean(col("moving_fraction")))
+        if col("head_against_hip_while_moving_mps"):
+            doc["head_against_hip_while_moving_mps"] = float(
+                np.median(col("head_against_hip_while_moving_mps"))
+            )
         w = np.array(col("wrist_to_keypoint_while_moving_m"))
         if len(w):
             doc["wrist_to_keypoint_while_moving_mm"] = [

@@ -49,6 +49,11 @@ def register(sub) -> None:
         "--translation-scale", type=float, default=1.0,
         help="stretch the distances of pushes, pulls and moves (default 1)",
     )  # fmt: skip
+    s.add_argument(
+        "--gait-sway", type=float, default=0.0,
+        help="pelvis bob, sway and surge and trunk pitch over each step; 1 as in the paper's "
+        "released take (default 0)",
+    )  # fmt: skip
     s.add_argument("--json", action="store_true", help="print one JSON document")
     s.set_defaults(run=synth)
 
@@ -132,14 +137,14 @@ def synth(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from capture.synth.synthesize import synthesize_dataset
+    from capture.synth.synthesize import Variation, synthesize_dataset
     from hogcn.cli import emit
 
     start = time.perf_counter()
     with tqdm(total=args.takes, desc="synth", unit="take", leave=False) as bar:
+        variation = Variation(args.cruise_fraction, args.translation_scale, args.gait_sway)
         manifest = synthesize_dataset(args.out, n_takes=args.takes, seed=args.seed, workers=args.workers,
-                                      cruise_fraction=args.cruise_fraction, translation_scale=args.translation_scale,
-                                      progress=bar.update)  # fmt: skip
+                                      variation=variation, progress=bar.update)  # fmt: skip
     seconds = time.perf_counter() - start
     peak_mb = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                   resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024  # fmt: skip
@@ -186,6 +191,11 @@ def _stats_table(doc: dict) -> str:
         (
             "wrist to nearest keypoint while moving, p5/50/95 (mm)",
             "wrist_to_keypoint_while_moving_mm",
+            None,
+        ),
+        (
+            "head against hip while moving, median take (m/s)",
+            "head_against_hip_while_moving_mps",
             None,
         ),
         ("foot skating per planted stretch, max (mm)", "foot_skate_max_mm", "≤ 20"),

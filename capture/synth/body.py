@@ -169,6 +169,7 @@ class PoseInputs:
     crouch: np.ndarray  # (T,) metres the hips drop below standing
     palm_target: np.ndarray  # (T, 2, 3) where the palms should be (left, right)
     reach: np.ndarray  # (T, 2) 0 = arms hang, 1 = palms on their targets
+    hip_bob: np.ndarray | None = None  # (T,) metres added to the hips' height (gait sway)
 
 
 def _spine(hip, fwd, lean, b: BoneLengths):
@@ -222,7 +223,10 @@ def pose(
         max_leg = 0.975 * (b.thigh + b.shank)
         vertical = np.sqrt(np.maximum(max_leg**2 - horiz**2, 0.0))
         highest = np.minimum(highest, feet.ankle[:, foot, 2] + vertical + b.pelvis_drop)
-    hip_z = np.minimum(standing_hip_height(b) - inputs.crouch, highest)
+    wanted = standing_hip_height(b) - inputs.crouch
+    if inputs.hip_bob is not None:
+        wanted = wanted + inputs.hip_bob
+    hip_z = np.minimum(wanted, highest)
     hip_z = np.minimum(smooth(hip_z - 0.01, 0.06 * fps), highest)
     # Should the feet fall behind, the hips do not sink to the floor to reach them.
     hip_z = np.maximum(hip_z, standing_hip_height(b) - inputs.crouch - 0.2)

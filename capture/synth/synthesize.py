@@ -35,6 +35,33 @@ FPS = 120.0
 SOURCE = "synthetic"
 
 
+@dataclass(frozen=True)
+class Variation:
+    """Departures from the default dataset, each off by default and drawn only when on (so that
+    the default takes do not change): `cruise_fraction` of pushes, pulls and moves cruise at a
+    steady speed (`capture.synth.actions.Intent.cruise`), `translation_scale` stretches their
+    distances, and `gait_sway` scales the pelvis's bob, sway and surge and the trunk's pitch over
+    each step (1: amplitudes as in the paper's released take; README, "Synthetic data")."""
+
+    cruise_fraction: float = 0.0
+    translation_scale: float = 1.0
+    gait_sway: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.cruise_fraction <= 1.0:
+            raise ValueError(f"cruise_fraction must be in [0, 1], got {self.cruise_fraction!r}")
+        if not 0.1 <= self.translation_scale <= 5.0:
+            raise ValueError(
+                f"translation_scale must be in [0.1, 5], got {self.translation_scale!r}"
+            )
+        if not 0.0 <= self.gait_sway <= 3.0:
+            raise ValueError(f"gait_sway must be in [0, 3], got {self.gait_sway!r}")
+
+    def manifest(self) -> dict:
+        """The fields that differ from the default, for the dataset's manifest."""
+        return {k: v for k, v in vars(self).items() if v != getattr(Variation(), k)}
+
+
 def grasp_points(model: ConceptualModel, action: Action) -> np.ndarray:
     """Left and right palm points (2, 3) in the model's local frame, on the side facing the
     person (who stands at −x, facing +x; their left is +y)."""
@@ -112,9 +139,7 @@ MANIPULATION_S = {
 }
 
 
-def synthesize_take(
-    spec: TakeSpec, seed: int, cruise_fraction: float = 0.0, translation_scale: float = 1.0
-) -> Take:
+def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation()) -> Take:
     rng = np.random.default_rng([seed, spec.index])
     actor, b = spec.actor, spec.actor.bones
     inst = CATALOGUE[spec.object_id]
@@ -139,7 +164,9 @@ def synthesize_take(
     extra = float(np.clip(rng.normal(5.8, 1.7), 3.4, 11.0)) - base
     idle = max(0.2, idle + 0.25 * extra)
     yaw0 = u(-np.pi, np.pi)
-    intent = make_intent(spec.action, model, rng, cruise_fraction, translation_scale)
+    intent = make_intent(
+        spec.action, model, rng, variation.cruise_fraction, variation.translation_scale
+    )
     grasp_local = grasp_points(model, spec.action)
     path_m, peak_z = _intended_stance_path(intent, model, grasp_local)
     # The person walks the object's way; at no more than their walking pace.
@@ -209,7 +236,10 @@ def synthesize_take(
     feet = body.plan_feet(hip_xy, heading, b, FPS, gait)
     travelled = np.cumsum(np.r_[0.0, np.linalg.norm(np.diff(hip_xy, axis=0), axis=1)])
     swing = 2 * np.pi * travelled / cycle.stride_for(leg)  # the arms swing once per stride
-    inputs = body.PoseInputs(hip_xy, heading, lean, crouch, track.grasp, reach_w)
+    hip_bob = None
+    if variation.gait_sway:
+        hip_xy, lean, hip_bob = _sway(hip_xy, heading, lean, feet, b, gait, variation.gait_sway, u)
+    inputs = body.PoseInputs(hip_xy, heading, lean, crouch, track.grasp, reach_w, hip_bob)
     skeleton = body.pose(inputs, feet, b, fps=FPS, swing_phase=swing)
 
     pose = np.concatenate([track.origin, matrix_to_quaternion(track.R)], axis=1)
@@ -247,6 +277,31 @@ def synthesize_take(
     )
 
 
+def _sway(hip_xy, heading, lean, feet: body.Feet, b, gait: body.Gait, scale: float, u):
+    """The pelvis and trunk over each step, from the planned feet: the pelvis rises over the
+    stance leg (highest at mid-swing of the other), shifts towards the stance foot and slows
+    at mid-stance; the trunk pitches with it. Amplitudes are drawn per take and scaled by
+    `scale`; standing still (no foot in swing) adds nothing. Returns hip_xy, lean, hip_bob."""
+    lift = (feet.ankle[..., 2] - b.ankle_height) / gait.lift_m  # (T, 2): 0 planted, 1 mid-swing
+    step = lift.sum(1)
+
+    def oscillation(x):  # x less its local mean over about a stride: zero when standing
+        return x - body.smooth(x, 0.25 * FPS)
+
+    bob_m, side_m, surge_mps, pitch_rad = (
+        scale * u(0.015, 0.03),
+        scale * u(0.01, 0.025),
+        scale * u(0.05, 0.15),
+        scale * np.radians(u(2.0, 5.0)),
+    )
+    rise = oscillation(step)
+    fwd, left = body.heading_axes(heading)
+    side = side_m * (lift[:, 1] - lift[:, 0])  # towards the planted foot (left is foot 0)
+    surge = -surge_mps * oscillation(np.cumsum(rise) / FPS)  # slowest at the highest point
+    hip_xy = hip_xy + side[:, None] * left[:, :2] + surge[:, None] * fwd[:, :2]
+    return hip_xy, lean + pitch_rad * rise, bob_m * rise
+
+
 def _intended_stance_path(
     intent, model: ConceptualModel, grasp_local: np.ndarray
 ) -> tuple[float, float]:
@@ -280,10 +335,10 @@ def take_name(spec: TakeSpec) -> str:
     return f"synth_{spec.index:04d}_{spec.actor.id}_{spec.object_id}_{spec.action.value}.npz"
 
 
-def _write(args: tuple[TakeSpec, int, str, float, float]) -> str:
-    spec, seed, out, cruise_fraction, translation_scale = args
+def _write(args: tuple[TakeSpec, int, str, Variation]) -> str:
+    spec, seed, out, variation = args
     path = Path(out) / take_name(spec)
-    save(synthesize_take(spec, seed, cruise_fraction, translation_scale), path)
+    save(synthesize_take(spec, seed, variation), path)
     return path.name
 
 
@@ -293,17 +348,11 @@ def synthesize_dataset(
     n_takes: int = 508,
     seed: int = 0,
     workers: int = 1,
-    cruise_fraction: float = 0.0,
-    translation_scale: float = 1.0,
+    variation: Variation = Variation(),
     progress=None,
 ) -> Path:
-    """Write n_takes takes and a manifest into `out`; `cruise_fraction` of the translations
-    cruise at a steady speed (`capture.synth.actions.Intent.cruise`; 0 by default), and
-    `translation_scale` stretches their distances (1 by default)."""
-    if not 0.0 <= cruise_fraction <= 1.0:
-        raise ValueError(f"cruise_fraction must be in [0, 1], got {cruise_fraction!r}")
-    if not 0.1 <= translation_scale <= 5.0:
-        raise ValueError(f"translation_scale must be in [0.1, 5], got {translation_scale!r}")
+    """Write n_takes takes and a manifest into `out`, with `variation`'s departures from the
+    default dataset (none by default)."""
     if n_takes < 1:
         raise ValueError(f"n_takes must be at least 1, got {n_takes!r}")
     if workers < 1:
@@ -312,10 +361,7 @@ def synthesize_dataset(
     out.mkdir(parents=True, exist_ok=True)
     for old in out.glob("synth_*.npz"):
         old.unlink()
-    jobs = [
-        (s, seed, str(out), cruise_fraction, translation_scale)
-        for s in dataset_specs(n_takes, seed)
-    ]
+    jobs = [(s, seed, str(out), variation) for s in dataset_specs(n_takes, seed)]
     if workers == 1:
         for _ in map(_write, jobs):
             if progress:
@@ -325,11 +371,7 @@ def synthesize_dataset(
             for _ in pool.map(_write, jobs, chunksize=4):
                 if progress:
                     progress()
-    generator = {"seed": seed, "n_takes": n_takes, "fps": FPS}
-    if cruise_fraction:
-        generator["cruise_fraction"] = cruise_fraction
-    if translation_scale != 1.0:
-        generator["translation_scale"] = translation_scale
+    generator = {"seed": seed, "n_takes": n_takes, "fps": FPS, **variation.manifest()}
     return write_manifest(out, {"generator": generator})
 
 

@@ -14,6 +14,7 @@ from capture.synth.actors import ACTORS
 from capture.synth.manipulate import ManipulationPlan, simulate
 from capture.synth.synthesize import (
     TakeSpec,
+    Variation,
     dataset_specs,
     synthesize_dataset,
     synthesize_take,
@@ -157,13 +158,14 @@ def test_cruising_pushes_hold_a_steadier_speed():
         moving = v > 0.05
         return v[moving].max() / v[moving].mean()
 
-    plain, cruising = synthesize_take(spec, 2), synthesize_take(spec, 2, cruise_fraction=1.0)
+    plain = synthesize_take(spec, 2)
+    cruising = synthesize_take(spec, 2, Variation(cruise_fraction=1.0))
     assert peak_over_mean(cruising) < 0.9 * peak_over_mean(plain)
     np.testing.assert_array_equal(
-        synthesize_take(spec, 2, cruise_fraction=0.0).skeleton, plain.skeleton
+        synthesize_take(spec, 2, Variation(cruise_fraction=0.0)).skeleton, plain.skeleton
     )
     with pytest.raises(ValueError, match=r"cruise_fraction must be in \[0, 1\], got 2"):
-        synthesize_dataset("/nonexistent", n_takes=1, cruise_fraction=2)
+        Variation(cruise_fraction=2)
 
 
 def test_translation_scale_stretches_pushes_only():
@@ -178,3 +180,32 @@ def test_translation_scale_stretches_pushes_only():
             np.array(b.keyframes[-1].translation), ratio * np.array(a.keyframes[-1].translation)
         )
         assert b.keyframes[-1].rotvec == a.keyframes[-1].rotvec
+
+
+def test_gait_sway_moves_the_trunk_over_each_step():
+    """`gait_sway`: while the person walks the object along, the trunk, head and hands move
+    against the pelvis about as in the paper's released take (head ~0.14 m/s there); without it
+    the upper body rides the pelvis rigidly. The object, the rigid bones and the default takes
+    are unchanged."""
+    spec = next(
+        s
+        for s in dataset_specs(60, seed=2)
+        if s.action is Action.PUSH_FORWARD and s.object_id.startswith("box")
+    )
+    plain, swaying = synthesize_take(spec, 2), synthesize_take(spec, 2, Variation(gait_sway=1.0))
+
+    def head_against_hip(take):
+        c = take.object_keypoints.mean(1)
+        moving = np.linalg.norm(np.gradient(c, axis=0), axis=-1) * take.fps > 0.2
+        rel = take.skeleton[:, 4] - take.skeleton[:, 0]  # Head − Hip
+        return np.linalg.norm(np.gradient(rel, axis=0), axis=-1)[moving].mean() * take.fps
+
+    assert head_against_hip(plain) < 0.02
+    assert 0.07 < head_against_hip(swaying) < 0.25
+    np.testing.assert_array_equal(swaying.object_keypoints, plain.object_keypoints)
+    assert take_stats(swaying)["rigid_bone_spread_m"] < 0.001
+    assert Variation().manifest() == {} and Variation(gait_sway=1.0).manifest() == {
+        "gait_sway": 1.0
+    }
+    with pytest.raises(ValueError, match=r"gait_sway must be in \[0, 3\], got 4"):
+        Variation(gait_sway=4)
