@@ -1,4 +1,4 @@
-"""`hogcn train` and `hogcn eval`: the learned methods and their comparison."""
+"""`hogcn train`, `hogcn eval` and `hogcn probe`: the learned methods and their comparison."""
 
 import argparse
 from pathlib import Path
@@ -55,6 +55,17 @@ def register(sub) -> None:
     e.add_argument("--json", action="store_true", help="print one JSON document")
     e.set_defaults(run=evaluate)
 
+    pr = sub.add_parser(
+        "probe", help="what in a real take drives a method's object prediction (model.probe)"
+    )
+    pr.add_argument("--method", default="hogcn")
+    pr.add_argument("--checkpoint", type=Path, default=None, help="default: the bundled one")
+    pr.add_argument(
+        "--real", type=Path, nargs="*", default=None, help="released .data takes (default: shared/)"
+    )
+    pr.add_argument("--json", action="store_true", help="print one JSON document")
+    pr.set_defaults(run=probe)
+
 
 def train(args: argparse.Namespace) -> int:
     from hogcn.cli import emit
@@ -88,4 +99,30 @@ def evaluate(args: argparse.Namespace) -> int:
     human_only = args.human_only if args.human_only is not None else _default_real("*.bvh")
     doc = run(args.checkpoints, args.data, args.out, real=real, human_only=human_only)
     emit(doc, as_json=args.json, text=Path(doc["markdown"]).read_text())
+    return 0
+
+
+def probe(args: argparse.Namespace) -> int:
+    from capture.importers.paper import import_paper
+    from capture.windows import take_windows
+    from hogcn.cli import emit
+    from hogcn.cmd_data import _default_real
+    from model import Predictor
+    from model.probe import probe as run
+    from model.probe import table
+
+    files = args.real if args.real is not None else _default_real()
+    if not files:
+        raise SystemExit("hogcn probe: no released take given (--real) or found in shared/")
+    predictor = Predictor.load(args.method, checkpoint=args.checkpoint)
+    doc, texts = {"method": predictor.method.value, "takes": {}}, []
+    for f in files:
+        for i, take in enumerate(import_paper(f)):
+            w = take_windows(take)
+            r = run(predictor, w, [take.meta.object] * len(w["human"]))
+            name = f"{Path(f).name}#{i}"
+            doc["takes"][name] = {"windows": r["windows"], "true_mm": r["true_mm"].round(1).tolist(),
+                                  "predicted_mm": {k: v.round(1).tolist() for k, v in r["predicted_mm"].items()}}  # fmt: skip
+            texts.append(f"{name}\n{table(r, doc['method'])}")
+    emit(doc, as_json=args.json, text="\n\n".join(texts))
     return 0
