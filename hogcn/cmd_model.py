@@ -26,6 +26,11 @@ def register(sub) -> None:
         "--split", choices=["take", "window"], default="take",
         help="validation split by take (default) or by window (few takes: a lab's own)",
     )  # fmt: skip
+    t.add_argument(
+        "--set", action="append", default=[], metavar="FIELD=VALUE", dest="model_set",
+        help="a model configuration field, e.g. fusion_channels=32 (repeatable; default: the "
+        "method's own)",
+    )  # fmt: skip
     t.add_argument("--max-epochs", type=int, default=40)
     t.add_argument("--patience", type=int, default=4)
     t.add_argument("--max-minutes", type=float, default=60.0)
@@ -81,6 +86,7 @@ def train(args: argparse.Namespace) -> int:
         args.out,
         config,
         init=args.init,
+        model_config=_model_settings(args.model_set),
         progress=not args.json,
     )
     emit(result, as_json=args.json,
@@ -88,6 +94,26 @@ def train(args: argparse.Namespace) -> int:
          f"(val loss {result['best_val_loss']:.4f}, {result['stopped']}) in {result['seconds']:.0f} s "
          f"→ {result['checkpoint']}")  # fmt: skip
     return 0
+
+
+def _model_settings(pairs: list[str]) -> dict | None:
+    """`--set FIELD=VALUE` pairs → a model configuration dict (numbers where they parse)."""
+    from hogcn.cli import UsageError
+
+    if not pairs:
+        return None
+    out = {}
+    for pair in pairs:
+        field, sep, value = pair.partition("=")
+        if not sep or not field:
+            raise UsageError(f"--set expects FIELD=VALUE, got {pair!r}")
+        for kind in (int, float):
+            try:
+                out[field] = kind(value)
+                break
+            except ValueError:
+                out[field] = value
+    return out
 
 
 def evaluate(args: argparse.Namespace) -> int:

@@ -48,6 +48,13 @@ def build(
 ) -> tuple[nn.Module, dict]:
     """A fresh model and its configuration as a plain dict (what a checkpoint stores)."""
     config = dict(config or {})
+    known = _config_fields(method)
+    unknown = sorted(set(config) - known - {"variant"})
+    if unknown:
+        raise ValueError(
+            f"{method.value} has no model configuration field {', '.join(map(repr, unknown))}; "
+            f"its fields: {', '.join(sorted(known))}"
+        )
     if method in (Method.HOGCN, Method.HOGCN_NODESC, Method.BASEGCN, Method.HOGCN_ONEHOT):
         from model.hogcn import HOGCN, HOGCNConfig
 
@@ -66,3 +73,15 @@ def build(
         cfg = CAHMPConfig(**config)
         return CAHMP(cfg), asdict(cfg)
     raise ValueError(f"method {method.value!r} is not learned: nothing to build")
+
+
+def _config_fields(method: Method) -> set[str]:
+    from dataclasses import fields
+
+    if method is Method.CTE:
+        from model.cte import CTEConfig as C
+    elif method is Method.CAHMP:
+        from model.cahmp import CAHMPConfig as C
+    else:
+        from model.hogcn import HOGCNConfig as C
+    return {f.name for f in fields(C)} - {"variant"}

@@ -190,7 +190,12 @@ def train(
                 f"{start_from['descriptor_hash']}, this run has {descriptors.hash}: fine-tune "
                 "with the cache the checkpoint was trained with"
             )
-        model_config = start_from["model_config"] if model_config is None else model_config
+        if model_config is not None:
+            raise ValueError(
+                f"a model configuration was given ({model_config}), but a fine-tuning run "
+                f"takes the architecture of its init checkpoint {init}"
+            )
+        model_config = start_from["model_config"]
     model, cfg_dict = build(method, descriptors, model_config)
     model.to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
@@ -212,6 +217,11 @@ def train(
     resumed = False
     if last.is_file():  # resume (a fine-tuning run too: its own progress wins over the init)
         doc = load_checkpoint(last)
+        if doc.get("model_config") not in (None, cfg_dict):
+            raise ValueError(
+                f"{last} is a run of another architecture ({doc['model_config']}, this one "
+                f"{cfg_dict}); remove {run_dir} or write to another --out"
+            )
         if (
             doc["method"] == method.value
             and doc.get("data_hash") == meta["data_hash"]

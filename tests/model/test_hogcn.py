@@ -195,3 +195,35 @@ def test_fine_tuning_starts_from_the_checkpoint(tmp_path):
         ValueError, match=r"is a 'hogcn' model; it cannot start a 'hogcn-nodesc' run"
     ):
         train(Method.HOGCN_NODESC, lab, tmp_path / "x.pt", one, init=pre, progress=False)
+
+
+def test_train_sets_model_fields_from_the_command_line(tmp_path, capsys):
+    """`hogcn train --set FIELD=VALUE`: the widths land in the checkpoint; an unknown field, a
+    malformed pair, a resumed run of another architecture and widths with --init are refused
+    with the field or the file named (exit status 2)."""
+    from capture.synth.synthesize import synthesize_dataset
+    from hogcn.cli import main
+
+    data = synthesize_dataset(tmp_path / "data", n_takes=4, seed=5, workers=2).parent
+    out = tmp_path / "narrow.pt"
+    base = ["train", "--model", "hogcn", "--data", str(data), "--split", "window",
+            "--max-epochs", "1", "--json"]  # fmt: skip
+    widths = [f"--set={k}=16" for k in ("human_channels", "object_channels", "fusion_channels")]
+    assert main([*base, "--out", str(out), *widths, "--set", "head_channels=8"]) == 0
+    config = load_checkpoint(out)["model_config"]
+    assert (config["fusion_channels"], config["head_channels"]) == (16, 8)
+    capsys.readouterr()
+
+    def refused(*extra) -> str:
+        assert main([*base, *extra]) == 2
+        return capsys.readouterr().err
+
+    err = refused("--out", str(tmp_path / "a.pt"), "--set", "bogus=1")
+    assert "no model configuration field 'bogus'" in err and "fusion_channels" in err
+    assert "--set expects FIELD=VALUE, got 'fusion_channels'" in refused(
+        "--out", str(tmp_path / "b.pt"), "--set", "fusion_channels"
+    )
+    assert "narrow.run/last.pt is a run of another architecture" in refused("--out", str(out))
+    assert "takes the architecture of its init checkpoint" in refused(
+        "--out", str(tmp_path / "c.pt"), "--init", str(out), *widths
+    )
