@@ -41,7 +41,7 @@ class Variation:
     the default takes do not change): `cruise_fraction` of pushes, pulls and moves cruise at a
     steady speed (`capture.synth.actions.Intent.cruise`), `translation_scale` stretches their
     distances, and `gait_sway` scales the pelvis's bob, sway and surge and the trunk's pitch over
-    each step (1: amplitudes as in the paper's released take; README, "Synthetic data")."""
+    each step (1: amplitudes as in the paper's released take; README, "The synthesizer")."""
 
     cruise_fraction: float = 0.0
     translation_scale: float = 1.0
