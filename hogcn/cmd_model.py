@@ -107,13 +107,17 @@ def _model_settings(pairs: list[str]) -> dict | None:
         field, sep, value = pair.partition("=")
         if not sep or not field:
             raise UsageError(f"--set expects FIELD=VALUE, got {pair!r}")
-        for kind in (int, float):
-            try:
-                out[field] = kind(value)
-                break
-            except ValueError:
-                out[field] = value
+        out[field] = _number_or_text(value)
     return out
+
+
+def _number_or_text(value: str) -> int | float | str:
+    for kind in (int, float):
+        try:
+            return kind(value)
+        except ValueError:
+            pass
+    return value
 
 
 def evaluate(args: argparse.Namespace) -> int:
@@ -131,7 +135,7 @@ def evaluate(args: argparse.Namespace) -> int:
 def probe(args: argparse.Namespace) -> int:
     from capture.importers.paper import import_paper
     from capture.windows import take_windows
-    from hogcn.cli import emit
+    from hogcn.cli import UsageError, emit
     from hogcn.cmd_data import _default_real
     from model import Predictor
     from model.probe import probe as run
@@ -139,7 +143,7 @@ def probe(args: argparse.Namespace) -> int:
 
     files = args.real if args.real is not None else _default_real()
     if not files:
-        raise SystemExit("hogcn probe: no released take given (--real) or found in shared/")
+        raise UsageError("no released take given (--real) or found in shared/data/real")
     predictor = Predictor.load(args.method, checkpoint=args.checkpoint)
     doc, texts = {"method": predictor.method.value, "takes": {}}, []
     for f in files:
