@@ -21,11 +21,13 @@ from torch import nn
 
 INPUTS = ("human_in", "keypoints_in", "category")
 OUTPUTS = ("human", "delta", "moving_logit")
-# The largest difference from eager allowed at load, metres (human joints) or metres/radians (Δ):
-# far under the 1 mm of MPJPE the fast path may add.
-PROBE_TOLERANCE = 1e-4
+# The largest difference from eager allowed at load: metres (human joints) or metres/radians (Δ),
+# far under the 1 mm of MPJPE the fast path may add; the moving logit, a change in probability
+# of at most 2.5e-4.
+PROBE_TOLERANCE = {"human": 1e-4, "delta": 1e-4, "moving_logit": 1e-3}
 SINGLE_THREAD_MAX = 4  # batches up to this size run on the calling thread
-CHUNK = 16  # the most windows one thread runs at once (b256: 3,570 windows/s against 2,700 at 64)
+POOLED_MAX = 64  # batches up to this size run in one call on all cores
+CHUNK = 16  # larger ones: chunks of this many windows, one per core (b256: 3,570 windows/s against 2,700 at 64)
 
 
 class Backend(StrEnum):
@@ -78,13 +80,17 @@ class OnnxRunner:
                 opset_version=17,
                 dynamo=False,
             )
-        # One single-threaded session. A batch is cut into chunks of at most CHUNK windows run
-        # side by side, one per thread (ONNX Runtime releases the GIL): on 2 cores that gives
-        # 1.1–1.3× the windows/s of one session with a 2-thread pool (whose threads meet at
-        # every operator), and small chunks stay in cache (README, "Speed"). A few windows run
-        # on the calling thread alone, with no thread to wake.
+        # Two sessions of the same graph. A few windows run fastest on the calling thread alone
+        # (no pool to wake); a batch runs on all cores, and a large one is cut into chunks of
+        # CHUNK windows that run side by side, one single-threaded call per core (ONNX Runtime
+        # releases the GIL), which keeps each chunk in cache (README, "Speed"). Batches up to
+        # POOLED_MAX stay in one call: the service's batches are of that size, and chunking
+        # them dropped more frames at 64 streams (`hogcn bench server`).
         self.threads = threads or torch.get_num_threads()
-        self.session = self._session(ort, buffer.getvalue())
+        self.single = self._session(ort, buffer.getvalue(), 1)
+        self.session = (
+            self._session(ort, buffer.getvalue(), self.threads) if self.threads > 1 else self.single
+        )
         self.pool = ThreadPoolExecutor(self.threads, "onnx") if self.threads > 1 else None
         # A model that ignores an input (C-TE and CAHMP see no category) exports without it.
         self.inputs = [i.name for i in self.session.get_inputs()]
@@ -100,24 +106,25 @@ class OnnxRunner:
         feed = {k: feed[k] for k in self.inputs}
         n = len(human)
         if n <= SINGLE_THREAD_MAX:
+            out = self.single.run(None, feed)
+        elif n <= POOLED_MAX:
             out = self.session.run(None, feed)
         else:
-            step = min(CHUNK, -(-n // self.threads))
-            chunks = [{k: v[i : i + step] for k, v in feed.items()} for i in range(0, n, step)]
-            parts = (self.pool.map if self.pool else map)(partial(self.session.run, None), chunks)
+            chunks = [{k: v[i : i + CHUNK] for k, v in feed.items()} for i in range(0, n, CHUNK)]
+            parts = (self.pool.map if self.pool else map)(partial(self.single.run, None), chunks)
             out = [np.concatenate(p) for p in zip(*parts, strict=True)]
         return {k: torch.from_numpy(v) for k, v in zip(OUTPUTS, out, strict=True)}
 
     @staticmethod
-    def _session(ort, graph: bytes):
+    def _session(ort, graph: bytes, threads: int):
         options = ort.SessionOptions()
-        options.intra_op_num_threads = 1
+        options.intra_op_num_threads = threads
         options.inter_op_num_threads = 1
         options.log_severity_level = 3
         return ort.InferenceSession(graph, options, providers=["CPUExecutionProvider"])
 
     def _check_against(self, reference: TorchRunner) -> None:
-        for n in (1, 6, 2 * CHUNK + 3):  # the calling thread, the pool, uneven chunks
+        for n in (1, 6, POOLED_MAX + CHUNK + 3):  # each session, and uneven chunks
             self._check_batch(reference, n)
 
     def _check_batch(self, reference: TorchRunner, n: int) -> None:
@@ -125,10 +132,10 @@ class OnnxRunner:
         want, got = reference(*inputs), self(*inputs)
         for k in OUTPUTS:
             err = float((want[k] - got[k]).abs().max())
-            if not err <= PROBE_TOLERANCE:
+            if not err <= PROBE_TOLERANCE[k]:
                 raise RuntimeError(
                     f"ONNX Runtime's {k} differs from eager PyTorch by {err:.2e} on the probe "
-                    f"batch (allowed {PROBE_TOLERANCE:.0e}); load with backend='torch'"
+                    f"batch of {n} (allowed {PROBE_TOLERANCE[k]:.0e}); load with backend='torch'"
                 )
 
 
