@@ -3,7 +3,7 @@
 The names are a typed enum at the edges (CLI, API, checkpoints); inside, code calls classes.
 """
 
-from dataclasses import asdict
+from dataclasses import asdict, fields
 from enum import StrEnum
 
 import numpy as np
@@ -48,40 +48,33 @@ def build(
 ) -> tuple[nn.Module, dict]:
     """A fresh model and its configuration as a plain dict (what a checkpoint stores)."""
     config = dict(config or {})
-    known = _config_fields(method)
-    unknown = sorted(set(config) - known - {"variant"})
-    if unknown:
-        raise ValueError(
-            f"{method.value} has no model configuration field {', '.join(map(repr, unknown))}; "
-            f"its fields: {', '.join(sorted(known))}"
-        )
     if method in (Method.HOGCN, Method.HOGCN_NODESC, Method.BASEGCN, Method.HOGCN_ONEHOT):
         from model.hogcn import HOGCN, HOGCNConfig
 
-        cfg = HOGCNConfig(**(config | {"variant": method.value}))
+        cfg = _config(HOGCNConfig, method, config | {"variant": method.value})
         return HOGCN(cfg, descriptor_matrix(descriptors)), asdict(cfg) | {
             "variant": cfg.variant.value
         }
     if method is Method.CTE:
         from model.cte import CTE, CTEConfig
 
-        cfg = CTEConfig(**config)
+        cfg = _config(CTEConfig, method, config)
         return CTE(cfg), asdict(cfg)
     if method is Method.CAHMP:
         from model.cahmp import CAHMP, CAHMPConfig
 
-        cfg = CAHMPConfig(**config)
+        cfg = _config(CAHMPConfig, method, config)
         return CAHMP(cfg), asdict(cfg)
     raise ValueError(f"method {method.value!r} is not learned: nothing to build")
 
 
-def _config_fields(method: Method) -> set[str]:
-    from dataclasses import fields
-
-    if method is Method.CTE:
-        from model.cte import CTEConfig as C
-    elif method is Method.CAHMP:
-        from model.cahmp import CAHMPConfig as C
-    else:
-        from model.hogcn import HOGCNConfig as C
-    return {f.name for f in fields(C)} - {"variant"}
+def _config(cls, method: Method, config: dict):
+    """`cls(**config)`, a field the configuration class lacks named beside the ones it has."""
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(config) - known)
+    if unknown:
+        raise ValueError(
+            f"{method.value} has no model configuration field {', '.join(map(repr, unknown))}; "
+            f"its fields: {', '.join(sorted(known - {'variant'}))}"
+        )
+    return cls(**config)
