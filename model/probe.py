@@ -18,7 +18,7 @@ walking body as "about to stop" (README, "Results").
 import numpy as np
 
 from capture.skeleton import HIP, JOINT
-from capture.windows import OBSERVED
+from capture.windows import OBSERVED, SAMPLE_S, K
 
 PROBES = ("observed", "carried", "frozen", "hip-locked", "rigid-legs", "rigid-upper")
 LEGS = tuple(JOINT[f"{s}{j}"] for s in "LR" for j in ("Thigh", "Shin", "Foot", "Toe"))
@@ -29,7 +29,6 @@ STEADY_MPS = 0.3  # windows whose object moves at least this fast at frame K
 
 def probed_humans(human: np.ndarray, keypoints: np.ndarray) -> dict[str, np.ndarray]:
     """human (N, 10, 21, 3), keypoints (N, 10, 12, 3), observed frames → {probe: human}."""
-    K = OBSERVED - 1
     pose_K, hip = human[:, K : K + 1], human[:, :, HIP : HIP + 1]
     along = (keypoints.mean(2) - keypoints[:, K].mean(1)[:, None])[:, :, None]  # object's path
     about_hip = hip - hip[:, K : K + 1]
@@ -52,7 +51,7 @@ def probed_humans(human: np.ndarray, keypoints: np.ndarray) -> dict[str, np.ndar
 def travel_mm(predictor, human, keypoints, objects) -> np.ndarray:
     """How far (mm) the method predicts the object's centre moves over the next second (N,)."""
     p = predictor.predict(human, keypoints, objects)
-    start = keypoints[:, OBSERVED - 1].mean(1)
+    start = keypoints[:, K].mean(1)
     return 1000 * np.linalg.norm(p.object_keypoints[:, -1].mean(1) - start, axis=-1)
 
 
@@ -61,10 +60,8 @@ def probe(predictor, windows: dict[str, np.ndarray], objects: list[str]) -> dict
     which the object moves steadily at frame K are probed (`STEADY_MPS`); returns their indices,
     the true travel and each probe's predicted travel (mm)."""
     human, kp = windows["human"], windows["keypoints"]
-    K = OBSERVED - 1
     centre = kp.mean(2)
-    fps = 10.0  # windows are resampled to 10 Hz (CONVENTIONS.md)
-    speed = np.linalg.norm(centre[:, K] - centre[:, K - 1], axis=-1) * fps
+    speed = np.linalg.norm(centre[:, K] - centre[:, K - 1], axis=-1) / SAMPLE_S
     idx = np.flatnonzero(speed >= STEADY_MPS)
     objects = [objects[i] for i in idx]
     h, k = human[idx, :OBSERVED], kp[idx, :OBSERVED]
