@@ -140,9 +140,9 @@ def synth(args: argparse.Namespace) -> int:
     from capture.synth.synthesize import Variation, synthesize_dataset
     from hogcn.cli import emit
 
+    variation = Variation(args.cruise_fraction, args.translation_scale, args.gait_sway)
     start = time.perf_counter()
     with tqdm(total=args.takes, desc="synth", unit="take", leave=False) as bar:
-        variation = Variation(args.cruise_fraction, args.translation_scale, args.gait_sway)
         manifest = synthesize_dataset(args.out, n_takes=args.takes, seed=args.seed, workers=args.workers,
                                       variation=variation, progress=bar.update)  # fmt: skip
     seconds = time.perf_counter() - start
