@@ -19,6 +19,7 @@ SETTLE_S = (
 )
 PLANTED_SPEED = 0.15  # m/s: a foot slower than this, low on the floor, is planted
 PLANTED_HEIGHT = 0.04  # m above its lowest height in the take
+MIN_SWING_S = 0.1  # a foot moving faster than PLANTED_SPEED for less than this is jitter
 
 
 @dataclass(frozen=True)
@@ -101,10 +102,34 @@ def take_stats(take: Take) -> dict:
         out["head_against_hip_while_moving_mps"] = (
             float(rel_speed[moving].mean()) if moving.any() else None
         )
+        out |= _gait_while_moving(skel, moving, fps)
         if take.contact is not None:
             contact = take.contact[v].astype(bool)
             out |= _contact_stats(take, skel, kp, contact, fps)
     return out
+
+
+def _gait_while_moving(skel: np.ndarray, moving: np.ndarray, fps: float) -> dict:
+    """How the person steps while the object moves: each foot's swings (horizontal speed at
+    least `PLANTED_SPEED`) that start and end within a moving stretch, and the fraction of the
+    moving frames with both feet still (double support). The released take, a table pushed
+    at 0.45 m/s, swings each foot for about 0.6 s with one foot almost always in the air."""
+    if not moving.any():
+        return {"swing_while_moving_s": None, "both_feet_still_while_moving": None}
+    speed = np.linalg.norm(np.gradient(skel[:, FOOT_JOINTS, :2], axis=0), axis=-1) * fps  # (T, 2)
+    swinging = np.zeros_like(speed, dtype=bool)
+    for f in range(2):  # a capture's jitter crosses the threshold for a frame or two: not a swing
+        for s, e in _segments(speed[:, f] >= PLANTED_SPEED):
+            swinging[s:e, f] = e - s >= MIN_SWING_S * fps
+    swings = []
+    for a, b in _segments(moving):
+        for f in range(2):
+            inside = swinging[a:b, f]
+            swings += [(e - s) / fps for s, e in _segments(inside) if s > 0 and e < b - a]
+    return {
+        "swing_while_moving_s": swings,
+        "both_feet_still_while_moving": float((~swinging[moving]).all(1).mean()),
+    }
 
 
 def _contact_stats(take: Take, skel, kp, contact, fps) -> dict:
@@ -166,6 +191,13 @@ def dataset_stats(takes: list[Take]) -> dict:
         if col("head_against_hip_while_moving_mps"):
             doc["head_against_hip_while_moving_mps"] = float(
                 np.median(col("head_against_hip_while_moving_mps"))
+            )
+        swings = [s for per_take in col("swing_while_moving_s") for s in per_take]
+        if swings:
+            doc["swing_while_moving_s"] = [float(np.percentile(swings, q)) for q in (10, 50, 90)]
+        if col("both_feet_still_while_moving"):
+            doc["both_feet_still_while_moving"] = float(
+                np.median(col("both_feet_still_while_moving"))
             )
         w = np.array(col("wrist_to_keypoint_while_moving_m"))
         if len(w):

@@ -54,6 +54,10 @@ def register(sub) -> None:
         help="pelvis bob, sway and surge and trunk pitch over each step; 1 as in the paper's "
         "released take (default 0)",
     )  # fmt: skip
+    s.add_argument(
+        "--swing-scale", type=float, default=1.0,
+        help="lengthen each foot's swing (0.5 s by default); 1.3 as in the paper's released take",
+    )  # fmt: skip
     s.add_argument("--json", action="store_true", help="print one JSON document")
     s.set_defaults(run=synth)
 
@@ -140,7 +144,9 @@ def synth(args: argparse.Namespace) -> int:
     from capture.synth.synthesize import Variation, synthesize_dataset
     from hogcn.cli import emit
 
-    variation = Variation(args.cruise_fraction, args.translation_scale, args.gait_sway)
+    variation = Variation(
+        args.cruise_fraction, args.translation_scale, args.gait_sway, args.swing_scale
+    )
     start = time.perf_counter()
     with tqdm(total=args.takes, desc="synth", unit="take", leave=False) as bar:
         manifest = synthesize_dataset(args.out, n_takes=args.takes, seed=args.seed, workers=args.workers,
@@ -198,6 +204,12 @@ def _stats_table(doc: dict) -> str:
             "head_against_hip_while_moving_mps",
             None,
         ),
+        ("foot swing while moving, p10/50/90 (s)", "swing_while_moving_s", None),
+        (
+            "both feet still while moving, median take (fraction)",
+            "both_feet_still_while_moving",
+            None,
+        ),
         ("foot skating per planted stretch, max (mm)", "foot_skate_max_mm", "≤ 20"),
         ("joint speed p99, median take (m/s)", "joint_speed_p99", "≤ 3"),
         ("joint speed max (m/s)", "joint_speed_max", "≤ 8"),
@@ -216,7 +228,7 @@ def _stats_table(doc: dict) -> str:
         if isinstance(v, dict):
             return f"{v['mean']:.2f} ± {v['std']:.2f}"
         if isinstance(v, list):
-            return "/".join(f"{x:.0f}" for x in v)
+            return "/".join(f"{x:.0f}" if abs(x) >= 100 else f"{x:.2g}" for x in v)
         return f"{v:.3g}" if isinstance(v, float) else str(v)
 
     width = max(len(r[0]) for r in rows)

@@ -40,12 +40,15 @@ class Variation:
     """Departures from the default dataset, each off by default and drawn only when on (so that
     the default takes do not change): `cruise_fraction` of pushes, pulls and moves cruise at a
     steady speed (`capture.synth.actions.Intent.cruise`), `translation_scale` stretches their
-    distances, and `gait_sway` scales the pelvis's bob, sway and surge and the trunk's pitch over
-    each step (1: amplitudes as in the paper's released take; README, "The synthesizer")."""
+    distances, `gait_sway` scales the pelvis's bob, sway and surge and the trunk's pitch over
+    each step (1: amplitudes as in the paper's released take; README, "The synthesizer"), and
+    `swing_scale` lengthens each foot's swing (the walk clip's 0.5 s by default; the released
+    take's person, pushing a table, swings for about 0.66 s)."""
 
     cruise_fraction: float = 0.0
     translation_scale: float = 1.0
     gait_sway: float = 0.0
+    swing_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.cruise_fraction <= 1.0:
@@ -56,6 +59,8 @@ class Variation:
             )
         if not 0.0 <= self.gait_sway <= 3.0:
             raise ValueError(f"gait_sway must be in [0, 3], got {self.gait_sway!r}")
+        if not 0.5 <= self.swing_scale <= 3.0:
+            raise ValueError(f"swing_scale must be in [0.5, 3], got {self.swing_scale!r}")
 
     def manifest(self) -> dict:
         """The fields that differ from the default, for the dataset's manifest."""
@@ -232,7 +237,9 @@ def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation(
     lean = body.smooth(body.running_max(lean * ramp, round(0.15 * FPS)), 0.1 * FPS)
     crouch = body.smooth(body.running_max(crouch * ramp, round(0.15 * FPS)), 0.1 * FPS)
 
-    gait = body.Gait(step_s=cycle.swing_s, max_step_m=1.1 * cycle.stride_for(leg))
+    gait = body.Gait(
+        step_s=variation.swing_scale * cycle.swing_s, max_step_m=1.1 * cycle.stride_for(leg)
+    )
     feet = body.plan_feet(hip_xy, heading, b, FPS, gait)
     travelled = np.cumsum(np.r_[0.0, np.linalg.norm(np.diff(hip_xy, axis=0), axis=1)])
     swing = 2 * np.pi * travelled / cycle.stride_for(leg)  # the arms swing once per stride

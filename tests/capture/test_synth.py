@@ -209,3 +209,39 @@ def test_gait_sway_moves_the_trunk_over_each_step():
     }
     with pytest.raises(ValueError, match=r"gait_sway must be in \[0, 3\], got 4"):
         Variation(gait_sway=4)
+
+
+def test_gait_while_moving_on_the_released_take(paper_sample_path):
+    """The stepping statistics read the real push as it is (one swing of ~0.66 s inside the
+    moving stretch, almost never both feet still) and a default synthetic push as slower-paced
+    steps between spells of standing on both feet."""
+    from capture.importers.paper import import_paper
+
+    (real,) = import_paper(paper_sample_path)
+    stats = take_stats(real)
+    assert stats["swing_while_moving_s"] == pytest.approx([0.66], abs=0.03)
+    assert stats["both_feet_still_while_moving"] < 0.05
+    spec = next(s for s in dataset_specs(60, seed=2) if s.action is Action.PUSH_FORWARD)
+    synthetic = take_stats(synthesize_take(spec, 2))
+    assert synthetic["both_feet_still_while_moving"] > 0.1
+    assert max(synthetic["swing_while_moving_s"]) < 0.5
+
+
+def test_swing_scale_lengthens_each_swing():
+    """`swing_scale`: each foot's swing while the object moves lasts longer (the released take's
+    person swings for about 0.66 s, the default synthetic one for about 0.35 s); the object and
+    the default takes are unchanged, and the scale is checked."""
+    spec = next(
+        s
+        for s in dataset_specs(60, seed=2)
+        if s.action is Action.PUSH_FORWARD and s.object_id.startswith("box")
+    )
+    plain, slow = synthesize_take(spec, 2), synthesize_take(spec, 2, Variation(swing_scale=1.5))
+    swing_plain = np.median(take_stats(plain)["swing_while_moving_s"])
+    swing_slow = np.median(take_stats(slow)["swing_while_moving_s"])
+    assert 0.25 < swing_plain < 0.45
+    assert swing_slow > 1.2 * swing_plain
+    np.testing.assert_array_equal(slow.object_keypoints, plain.object_keypoints)
+    assert Variation(swing_scale=1.5).manifest() == {"swing_scale": 1.5}
+    with pytest.raises(ValueError, match=r"swing_scale must be in \[0.5, 3\], got 0.2"):
+        Variation(swing_scale=0.2)
