@@ -48,12 +48,14 @@ class Variant(StrEnum):
 @dataclass(frozen=True)
 class HOGCNConfig:
     variant: Variant = Variant.HOGCN
-    # Widths sized for training on two CPU cores (README, "Speed"): the paper gives none.
+    # Widths sized for two CPU cores (README, "Speed"): the paper gives none. At 32 channels the
+    # fusion branch and the head run HO-GCN at about 5,000 windows/s and train it to early
+    # stopping in under 15 minutes; 48 was as accurate within the seeds' spread, and slower.
     human_channels: int = 32  # human branch width
     object_channels: int = 32  # object encoder width (same as human: the fusion concatenates nodes)
-    fusion_channels: int = 48  # fusion branch width
+    fusion_channels: int = 32  # fusion branch width
     fusion_blocks: int = 2
-    head_channels: int = 48  # human head width
+    head_channels: int = 32  # human head width
     fused_features: int = 256  # ST fusion output
     dropout: float = 0.1  # in the fully connected layers
 

@@ -27,7 +27,7 @@ OUTPUTS = ("human", "delta", "moving_logit")
 PROBE_TOLERANCE = {"human": 1e-4, "delta": 1e-4, "moving_logit": 1e-3}
 SINGLE_THREAD_MAX = 4  # batches up to this size run on the calling thread
 POOLED_MAX = 64  # batches up to this size run in one call on all cores
-CHUNK = 16  # larger ones: chunks of this many windows, one per core (b256: 3,570 windows/s against 2,700 at 64)
+CHUNK = 8  # larger ones: chunks of this many windows, one per core (README, "Speed")
 
 
 class Backend(StrEnum):
