@@ -4,7 +4,7 @@ one-hot control, in one module.
     human (N,3,10,21) ──► human branch: STGConv ×2 on H ────────────────┐
     keypoints, offsets to both hands, U (broadcast) ─► object encoder ──┤ concat nodes
                                                                         ▼
-                               fusion branch: STGConv ×3 on H+O (N, C, 10, 33)
+                               fusion branch: STGConv ×2 on H+O (N, C, 10, 33)
                   ┌──────────────────────┬──────────────────────┴────────────────┐
        human head: STGConv on H+O,   weighted pooling:                   ST fusion:
        C → 10 channels, FC → poses   conv to D = 360 → w;  w ⊙ U         pool T, pool V, FC
@@ -87,7 +87,7 @@ class STGConv(nn.Module):
 
     def __init__(self, c_in: int, c_out: int, k: int = 2) -> None:
         super().__init__()
-        self.k = k
+        self.k, self.c_out = k, c_out
         self.spatial = nn.Conv2d(c_in, c_out * k, 1)
         self.temporal = nn.Sequential(
             nn.BatchNorm2d(c_out),
@@ -103,11 +103,14 @@ class STGConv(nn.Module):
         self.relu = nn.ReLU(inplace=True)
 
     def forward(self, x: torch.Tensor, A: torch.Tensor) -> torch.Tensor:
-        N, _, T, V = x.shape
+        # Frames and nodes are fixed for a model, the batch is not: static sizes (Python ints,
+        # constants in an exported graph) and -1 for the batch spare ONNX Runtime the shape
+        # arithmetic of a dynamic reshape.
+        T, V, W = int(x.shape[2]), int(x.shape[3]), int(A.shape[-1])
         # Σ_k Σ_v y[n,k,c,t,v] A[(n,)k,v,w] as one (batched) matmul per partition and a sum: the
         # same function as the einsum, which ONNX Runtime runs 1.1–1.5× slower.
-        y = self.spatial(x).view(N, self.k, -1, V)  # (N, K, C_out·T, V)
-        y = torch.matmul(y, A).sum(1).view(N, -1, T, A.shape[-1])  # (N, C_out, T, W)
+        y = self.spatial(x).view(-1, self.k, self.c_out * T, V)  # (N, K, C_out·T, V)
+        y = torch.matmul(y, A).sum(1).view(-1, self.c_out, T, W)  # (N, C_out, T, W)
         return self.relu(self.temporal(y) + self.residual(x))
 
 
@@ -194,7 +197,6 @@ class HOGCN(nn.Module):
 
         `descriptor` is accepted for the common interface; U comes from the model's own buffer by
         category, so that training and serving cannot disagree on it."""
-        N = human.shape[0]
         x = torch.cat([human, _velocity(human)], 1)  # (N, 6, T, 21)
         for block in self.human_branch:
             x = block(x, self.A_h)
@@ -221,14 +223,14 @@ class HOGCN(nn.Module):
         if self.pooled_size:
             w = self.weighting(x.mean((2, 3)))  # (N, D): weights for the descriptor's entries
             if v is Variant.NODESC:  # the frame-K keypoints take the descriptor's place (§V)
-                target = keypoints[:, :, -1].transpose(1, 2).reshape(N, 36)
+                target = keypoints[:, :, -1].transpose(1, 2).reshape(-1, 36)
             else:
                 target = self._context(category)
             features.append(w * target)
-        out = self.object_head(torch.cat(features, 1)).view(N, T_OUT, 7)
+        out = self.object_head(torch.cat(features, 1)).view(-1, T_OUT, 7)
 
         h = self.to_frames(self.human_head(x, A))  # (N, 10, T, V)
-        offsets = self.to_pose(h.flatten(2)).view(N, T_OUT, V_HUMAN, 3)
+        offsets = self.to_pose(h.flatten(2)).view(-1, T_OUT, V_HUMAN, 3)
         last = human[:, :, -1].transpose(1, 2)  # (N, 21, 3): poses are residuals on frame K
         return {
             "human": last[:, None] + offsets,
@@ -244,5 +246,6 @@ class HOGCN(nn.Module):
 
 
 def _velocity(x: torch.Tensor) -> torch.Tensor:
-    """Frame-to-frame differences along T, the first frame's set to zero: (N, C, T, V)."""
-    return torch.cat([torch.zeros_like(x[:, :, :1]), x[:, :, 1:] - x[:, :, :-1]], 2)
+    """Frame-to-frame differences along T, the first frame's zero (itself less itself, which
+    exports without the shape arithmetic of a zero block): (N, C, T, V)."""
+    return x - torch.cat([x[:, :, :1], x[:, :, :-1]], 2)

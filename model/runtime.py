@@ -65,7 +65,7 @@ class OnnxRunner:
     def __init__(self, model: nn.Module, threads: int = 0) -> None:
         import onnxruntime as ort
 
-        wrapped = _Outputs(model.eval())
+        wrapped = _Outputs(model).eval()  # eval on the wrapper: export restores its mode after
         human, keypoints, category = probe_inputs(2)
         buffer = io.BytesIO()
         with warnings.catch_warnings(), torch.no_grad():
