@@ -58,9 +58,21 @@ class HOGCNConfig:
     head_channels: int = 32  # human head width
     fused_features: int = 256  # ST fusion output
     dropout: float = 0.1  # in the fully connected layers
+    # The object's translation as a correction to constant velocity (the centroid's last
+    # observed step, repeated) rather than from zero; not in the paper (README, "Results").
+    velocity_residual: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "variant", Variant(self.variant))
+        flag = self.velocity_residual
+        if isinstance(flag, str):  # `--set velocity_residual=true`
+            flag = {"true": True, "false": False}.get(flag.lower(), flag)
+        if flag not in (0, 1):  # True, False, 1 or 0
+            raise ValueError(
+                f"HOGCNConfig.velocity_residual must be true or false (1 or 0), "
+                f"got {self.velocity_residual!r}"
+            )
+        object.__setattr__(self, "velocity_residual", bool(flag))
         if self.human_channels != self.object_channels:
             raise ValueError(
                 f"HOGCNConfig.object_channels ({self.object_channels}) must equal human_channels "
@@ -129,6 +141,8 @@ class HOGCN(nn.Module):
         self.register_buffer("code", (code - code.mean()) / code.std(), persistent=False)
         self.register_buffer("A_h", torch.as_tensor(human_graph()))
         self.register_buffer("A_ho", torch.as_tensor(human_object_graphs()))
+        steps = torch.arange(1, T_OUT + 1, dtype=torch.float32)  # future frames 1…10
+        self.register_buffer("steps", steps, persistent=False)
 
         # Positions and velocities, 3 + 3 channels per node.
         self.human_branch = nn.ModuleList(
@@ -228,13 +242,18 @@ class HOGCN(nn.Module):
                 target = self._context(category)
             features.append(w * target)
         out = self.object_head(torch.cat(features, 1)).view(-1, T_OUT, 7)
+        delta = out[..., :6]
+        if self.config.velocity_residual:
+            centre = keypoints.mean(3)  # (N, 3, T)
+            step = (centre[:, :, -1] - centre[:, :, -2])[:, None]  # (N, 1, 3), per window step
+            delta = torch.cat([delta[..., :3] + self.steps[:, None] * step, delta[..., 3:]], -1)
 
         h = self.to_frames(self.human_head(x, A))  # (N, 10, T, V)
         offsets = self.to_pose(h.flatten(2)).view(-1, T_OUT, V_HUMAN, 3)
         last = human[:, :, -1].transpose(1, 2)  # (N, 21, 3): poses are residuals on frame K
         return {
             "human": last[:, None] + offsets,
-            "delta": out[..., :6],
+            "delta": delta,
             "moving_logit": out[..., 6],
         }
 

@@ -60,6 +60,31 @@ def test_what_each_variant_sees(U):
     assert torch.allclose(a, b)
 
 
+def test_velocity_residual_starts_from_constant_velocity(U):
+    """`velocity_residual`: the head's translation is added to the centroid's last observed step,
+    repeated, so a head that says nothing predicts constant velocity (and the rotation and the
+    moving logit are the head's alone); off by default; a value other than true or false is
+    named."""
+    h, k, c = _inputs()
+    ramp = torch.linspace(0, 0.45, 10)[:, None] * torch.tensor([1.0, 0.5, 0])  # (10, 3), m
+    k = k[:, :, :1] + ramp.T[None, :, :, None]  # a rigid shape sliding 5 cm a step
+    plain = HOGCN(HOGCNConfig(), U).eval()
+    model = HOGCN(HOGCNConfig(velocity_residual="true"), U).eval()
+    for m in (plain, model):
+        last = m.object_head[-1]
+        torch.nn.init.zeros_(last.weight), torch.nn.init.zeros_(last.bias)
+    with torch.no_grad():
+        delta, zero = model(h, k, None, c)["delta"], plain(h, k, None, c)["delta"]
+    step = torch.tensor([0.05, 0.025, 0.0])
+    want = torch.arange(1, 11)[:, None] * step  # (10, 3): the last step, 1…10 times
+    torch.testing.assert_close(delta[..., :3], want.expand(4, 10, 3), atol=1e-6, rtol=0)
+    assert torch.equal(delta[..., 3:], zero[..., 3:]) and not zero.any()
+    assert HOGCNConfig().velocity_residual is False
+    assert HOGCNConfig(velocity_residual=1).velocity_residual is True
+    with pytest.raises(ValueError, match=r"velocity_residual must be true or false.*got 'yes'"):
+        HOGCNConfig(velocity_residual="yes")
+
+
 def test_predictions_move_with_the_lab_frame(tmp_path, U):
     """Rotate a window about the vertical and shift it: predictions follow within 1 mm."""
     model, cfg = build(Method.HOGCN, cache.load())
