@@ -97,7 +97,8 @@ def train(args: argparse.Namespace) -> int:
 
 
 def _model_settings(pairs: list[str]) -> dict | None:
-    """`--set FIELD=VALUE` pairs → a model configuration dict (numbers where they parse)."""
+    """`--set FIELD=VALUE` pairs → a model configuration dict (numbers and true/false where
+    they parse)."""
     from hogcn.cli import UsageError
 
     if not pairs:
@@ -107,11 +108,13 @@ def _model_settings(pairs: list[str]) -> dict | None:
         field, sep, value = pair.partition("=")
         if not sep or not field:
             raise UsageError(f"--set expects FIELD=VALUE, got {pair!r}")
-        out[field] = _number_or_text(value)
+        out[field] = _value(value)
     return out
 
 
-def _number_or_text(value: str) -> int | float | str:
+def _value(value: str) -> bool | int | float | str:
+    if value.lower() in ("true", "false"):
+        return value.lower() == "true"
     for kind in (int, float):
         try:
             return kind(value)

@@ -64,15 +64,12 @@ class HOGCNConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "variant", Variant(self.variant))
-        flag = self.velocity_residual
-        if isinstance(flag, str):  # `--set velocity_residual=true`
-            flag = {"true": True, "false": False}.get(flag.lower(), flag)
-        if flag not in (0, 1):  # True, False, 1 or 0
+        if self.velocity_residual not in (0, 1):  # True, False, 1 or 0
             raise ValueError(
                 f"HOGCNConfig.velocity_residual must be true or false (1 or 0), "
                 f"got {self.velocity_residual!r}"
             )
-        object.__setattr__(self, "velocity_residual", bool(flag))
+        object.__setattr__(self, "velocity_residual", bool(self.velocity_residual))
         if self.human_channels != self.object_channels:
             raise ValueError(
                 f"HOGCNConfig.object_channels ({self.object_channels}) must equal human_channels "

@@ -69,7 +69,7 @@ def test_velocity_residual_starts_from_constant_velocity(U):
     ramp = torch.linspace(0, 0.45, 10)[:, None] * torch.tensor([1.0, 0.5, 0])  # (10, 3), m
     k = k[:, :, :1] + ramp.T[None, :, :, None]  # a rigid shape sliding 5 cm a step
     plain = HOGCN(HOGCNConfig(), U).eval()
-    model = HOGCN(HOGCNConfig(velocity_residual="true"), U).eval()
+    model = HOGCN(HOGCNConfig(velocity_residual=True), U).eval()
     for m in (plain, model):
         last = m.object_head[-1]
         torch.nn.init.zeros_(last.weight), torch.nn.init.zeros_(last.bias)
@@ -234,9 +234,11 @@ def test_train_sets_model_fields_from_the_command_line(tmp_path, capsys):
     base = ["train", "--model", "hogcn", "--data", str(data), "--split", "window",
             "--max-epochs", "1", "--json"]  # fmt: skip
     widths = [f"--set={k}=16" for k in ("human_channels", "object_channels", "fusion_channels")]
-    assert main([*base, "--out", str(out), *widths, "--set", "head_channels=8"]) == 0
+    flags = ["--set", "head_channels=8", "--set", "velocity_residual=true"]
+    assert main([*base, "--out", str(out), *widths, *flags]) == 0
     config = load_checkpoint(out)["model_config"]
     assert (config["fusion_channels"], config["head_channels"]) == (16, 8)
+    assert config["velocity_residual"] is True
     capsys.readouterr()
 
     def refused(*extra) -> str:
