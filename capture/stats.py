@@ -103,6 +103,7 @@ def take_stats(take: Take) -> dict:
             float(rel_speed[moving].mean()) if moving.any() else None
         )
         out |= _gait_while_moving(skel, moving, fps)
+        out["hip_speed_at_onset_mps"] = _hip_speed_at_onset(skel, moving, fps)
         if take.contact is not None:
             contact = take.contact[v].astype(bool)
             out |= _contact_stats(take, skel, kp, contact, fps)
@@ -130,6 +131,21 @@ def _gait_while_moving(skel: np.ndarray, moving: np.ndarray, fps: float) -> dict
         "swing_while_moving_s": swings,
         "both_feet_still_while_moving": float((~swinging[moving]).all(1).mean()),
     }
+
+
+ONSET_S = 0.3  # the stretch before the object first moves over which the hip's speed counts
+
+
+def _hip_speed_at_onset(skel: np.ndarray, moving: np.ndarray, fps: float) -> float | None:
+    """The hip's mean horizontal speed (m/s) over the `ONSET_S` before the object first moves
+    for at least that long: about 0 for a person who stands and then pushes, and the walking
+    speed for one who walks into the push without stopping (the released take: 0.4 m/s)."""
+    n = round(ONSET_S * fps)
+    starts = [a for a, b in _segments(moving) if b - a >= n and a >= n]
+    if not starts:
+        return None
+    hip = skel[starts[0] - n : starts[0] + 1, JOINT["Hip"], :2]
+    return float(np.linalg.norm(np.diff(hip, axis=0), axis=1).sum() / ONSET_S)
 
 
 def _contact_stats(take: Take, skel, kp, contact, fps) -> dict:
@@ -199,6 +215,10 @@ def dataset_stats(takes: list[Take]) -> dict:
             doc["both_feet_still_while_moving"] = float(
                 np.median(col("both_feet_still_while_moving"))
             )
+        if col("hip_speed_at_onset_mps"):
+            doc["hip_speed_at_onset_mps"] = [
+                float(np.percentile(col("hip_speed_at_onset_mps"), q)) for q in (10, 50, 90)
+            ]
         w = np.array(col("wrist_to_keypoint_while_moving_m"))
         if len(w):
             doc["wrist_to_keypoint_while_moving_mm"] = [

@@ -58,6 +58,11 @@ def register(sub) -> None:
         "--swing-scale", type=float, default=1.0,
         help="lengthen each foot's swing (0.5 s by default); 1.3 as in the paper's released take",
     )  # fmt: skip
+    s.add_argument(
+        "--walk-in-fraction", type=float, default=0.0,
+        help="share of forward pushes walked into without stopping, as in the paper's released "
+        "take (default 0)",
+    )  # fmt: skip
     s.add_argument("--json", action="store_true", help="print one JSON document")
     s.set_defaults(run=synth)
 
@@ -145,7 +150,11 @@ def synth(args: argparse.Namespace) -> int:
     from hogcn.cli import emit
 
     variation = Variation(
-        args.cruise_fraction, args.translation_scale, args.gait_sway, args.swing_scale
+        args.cruise_fraction,
+        args.translation_scale,
+        args.gait_sway,
+        args.swing_scale,
+        args.walk_in_fraction,
     )
     start = time.perf_counter()
     with tqdm(total=args.takes, desc="synth", unit="take", leave=False) as bar:
@@ -208,6 +217,11 @@ def _stats_table(doc: dict) -> str:
         (
             "both feet still while moving, median take (fraction)",
             "both_feet_still_while_moving",
+            None,
+        ),
+        (
+            "hip speed as the object starts moving, p10/50/90 (m/s)",
+            "hip_speed_at_onset_mps",
             None,
         ),
         ("foot skating per planted stretch, max (mm)", "foot_skate_max_mm", "≤ 20"),

@@ -68,6 +68,11 @@ def register(sub) -> None:
     pr.add_argument(
         "--real", type=Path, nargs="*", default=None, help="released .data takes (default: shared/)"
     )
+    pr.add_argument(
+        "--transplant", type=Path, default=None, metavar="DATA",
+        help="also swap the people between the real take's steady windows and this synthetic "
+        "dataset's (model.probe.transplant)",
+    )  # fmt: skip
     pr.add_argument("--json", action="store_true", help="print one JSON document")
     pr.set_defaults(run=probe)
 
@@ -142,12 +147,17 @@ def probe(args: argparse.Namespace) -> int:
     from hogcn.cmd_data import _default_real
     from model import Predictor
     from model.probe import probe as run
-    from model.probe import table
+    from model.probe import table, transplant, transplant_table
 
     files = args.real if args.real is not None else _default_real()
     if not files:
         raise UsageError("no released take given (--real) or found in shared/data/real")
     predictor = Predictor.load(args.method, checkpoint=args.checkpoint)
+    synthetic = None
+    if args.transplant is not None:
+        from capture.windows import load_windows
+
+        synthetic = load_windows(args.transplant)
     doc, texts = {"method": predictor.method.value, "takes": {}}, []
     for f in files:
         for i, take in enumerate(import_paper(f)):
@@ -157,5 +167,9 @@ def probe(args: argparse.Namespace) -> int:
             doc["takes"][name] = {"windows": r["windows"], "true_mm": r["true_mm"].round(1).tolist(),
                                   "predicted_mm": {k: v.round(1).tolist() for k, v in r["predicted_mm"].items()}}  # fmt: skip
             texts.append(f"{name}\n{table(r, doc['method'])}")
+            if synthetic is not None:
+                t = transplant(predictor, w, take.meta.object, synthetic)
+                doc["takes"][name]["transplant"] = t
+                texts.append(transplant_table(t, doc["method"], r["true_mm"].mean()))
     emit(doc, as_json=args.json, text="\n\n".join(texts))
     return 0

@@ -13,12 +13,20 @@ frames (frame K is the last):
 
 On the paper's released take this shows that the learned methods read the real person's
 walking body as "about to stop" (README, "Results").
+
+`transplant` asks the same question the other way round, with synthetic windows: it pairs
+each steady real window with each synthetic window whose object (same category) moves as
+steadily, fits the synthetic object onto the real one at frame K, and swaps the people
+between them, so that the real person pushes a synthetic object's motion and a synthetic
+person the real one's.
 """
 
 import numpy as np
 
+from capture.geometry import kabsch, kabsch_residual
+from capture.objects import instance_model, resolve_category
 from capture.skeleton import HIP, JOINT
-from capture.windows import OBSERVED, SAMPLE_S, K
+from capture.windows import OBSERVED, SAMPLE_S, K, Windows
 
 PROBES = ("observed", "carried", "frozen", "hip-locked", "rigid-legs", "rigid-upper")
 LEGS = tuple(JOINT[f"{s}{j}"] for s in "LR" for j in ("Thigh", "Shin", "Foot", "Toe"))
@@ -61,8 +69,7 @@ def probe(predictor, windows: dict[str, np.ndarray], objects: list[str]) -> dict
     the true travel and each probe's predicted travel (mm)."""
     human, kp = windows["human"], windows["keypoints"]
     centre = kp.mean(2)
-    speed = np.linalg.norm(centre[:, K] - centre[:, K - 1], axis=-1) / SAMPLE_S
-    idx = np.flatnonzero(speed >= STEADY_MPS)
+    idx = np.flatnonzero(_speed_at_k(kp) >= STEADY_MPS)
     objects = [objects[i] for i in idx]
     h, k = human[idx, :OBSERVED], kp[idx, :OBSERVED]
     true = 1000 * np.linalg.norm(centre[idx, -1] - centre[idx, K], axis=-1)
@@ -81,4 +88,99 @@ def table(result: dict, method: str) -> str:
         rows.append(f"{w:>6}  {result['true_mm'][i]:6.0f}  {cells}")
     means = "  ".join(f"{result['predicted_mm'][p].mean():11.0f}" for p in PROBES)
     rows.append(f"{'mean':>6}  {result['true_mm'].mean():6.0f}  {means}")
+    return "\n".join(rows)
+
+
+PAIRINGS = ("real object, real person", "real object, synthetic person",
+            "synthetic object, real person", "synthetic object, synthetic person")  # fmt: skip
+
+
+def _speed_at_k(keypoints: np.ndarray) -> np.ndarray:
+    centre = keypoints.mean(2)
+    return np.linalg.norm(centre[:, K] - centre[:, K - 1], axis=-1) / SAMPLE_S
+
+
+def _relabellings(instance: str) -> list[np.ndarray]:
+    """Orders of the instance's keypoints that describe the same shape: itself, and the order
+    after a half turn about the vertical where that maps the keypoints onto themselves (a
+    table or box pushed from its front looks like one pushed from its back)."""
+    kp = instance_model(instance).keypoints
+    turned = kp * np.array([-1.0, -1.0, 1.0])
+    d = np.linalg.norm(kp[None] - turned[:, None], axis=-1)  # (turned, original)
+    order = d.argmin(1)
+    same = len(set(order)) == len(kp) and d.min(1).max() < 0.01
+    return [np.arange(len(kp))] + ([order] if same else [])
+
+
+def transplanted(windows: dict[str, np.ndarray], instance: str, synthetic: Windows,
+                 max_pairs: int = 4000) -> tuple[dict, dict]:  # fmt: skip
+    """The observed people and objects of `transplant`'s pairs, combined each way:
+    ({pairing: (human (P, 10, 21, 3), keypoints (P, 10, 12, 3))}, counts)."""
+    real_h, real_k = windows["human"][:, :OBSERVED], windows["keypoints"][:, :OBSERVED]
+    real_i = np.flatnonzero(_speed_at_k(real_k) >= STEADY_MPS)
+    category = resolve_category(instance)
+    same = np.array([resolve_category(str(o)) is category for o in synthetic.objects])
+    speed = _speed_at_k(synthetic.keypoints[:, :OBSERVED])
+    syn_i = np.flatnonzero(same & (speed >= STEADY_MPS) & (speed <= 0.6))
+    if not len(real_i) or not len(syn_i):
+        raise ValueError(
+            f"transplant needs steady windows on both sides: {len(real_i)} real, {len(syn_i)} "
+            f"synthetic of category {category} moving at {STEADY_MPS}–0.6 m/s at frame K"
+        )
+    pairs = np.array([(a, b) for a in real_i for b in syn_i])
+    pairs = pairs[np.linspace(0, len(pairs) - 1, min(len(pairs), max_pairs)).astype(int)]
+    a, b = pairs[:, 0], pairs[:, 1]
+    syn_h = synthetic.human[b, :OBSERVED].astype(np.float64)
+    syn_k = synthetic.keypoints[b, :OBSERVED].astype(np.float64)
+    rk = real_k[a].astype(np.float64)
+    # The real keypoints in the labelling that fits the synthetic ones best at frame K.
+    labels = _relabellings(instance)
+    residual = [kabsch_residual(syn_k[:, K], rk[:, K][:, o]).mean(-1) for o in labels]
+    best = np.argmin(np.stack(residual), 0)
+    rk = np.stack([rk[i][:, labels[j]] for i, j in enumerate(best)])
+    R, t = kabsch(syn_k[:, K], rk[:, K])  # synthetic → real, per pair
+
+    def to_real(x):
+        return np.einsum("nij,ntvj->ntvi", R, x) + t[:, None, None]
+
+    def to_synthetic(x):
+        return np.einsum("nji,ntvj->ntvi", R, x - t[:, None, None])
+
+    rh = real_h[a].astype(np.float64)
+    combos = {
+        PAIRINGS[0]: (rh, rk),
+        PAIRINGS[1]: (to_real(syn_h), rk),
+        PAIRINGS[2]: (to_synthetic(rh), syn_k),
+        PAIRINGS[3]: (syn_h, syn_k),
+    }
+    counts = {"real_windows": len(real_i), "synthetic_windows": len(syn_i), "pairs": len(pairs)}
+    return combos, counts
+
+
+def transplant(predictor, windows: dict[str, np.ndarray], instance: str, synthetic: Windows,
+               max_pairs: int = 4000) -> dict:  # fmt: skip
+    """The predicted travel over the next second (mm, mean over pairs) with the real and the
+    synthetic people and objects combined each way (`PAIRINGS`). `windows` as
+    `capture.windows.take_windows` gives them, of the object `instance`; `synthetic`: windows
+    of a synthetic dataset, of which those of the same category moving at `STEADY_MPS` to
+    0.6 m/s at frame K are used (at most `max_pairs` pairs, evenly spaced)."""
+    combos, counts = transplanted(windows, instance, synthetic, max_pairs)
+    objects = [instance] * counts["pairs"]
+    travel = {
+        name: float(
+            travel_mm(predictor, h.astype(np.float32), k.astype(np.float32), objects).mean()
+        )
+        for name, (h, k) in combos.items()
+    }
+    return {**counts, "predicted_mm": travel}
+
+
+def transplant_table(result: dict, method: str, true_mm: float) -> str:
+    """`transplant`'s result as plain text, beside the real windows' true travel."""
+    rows = [
+        f"{method}: object travel over the next second (mm), people and objects swapped "
+        f"({result['real_windows']} real × {result['synthetic_windows']} synthetic windows, "
+        f"{result['pairs']} pairs; the real object travels {true_mm:.0f})"
+    ]
+    rows += [f"  {name:<36} {mm:6.0f}" for name, mm in result["predicted_mm"].items()]
     return "\n".join(rows)

@@ -3,7 +3,9 @@
 A take runs idle → approach → reach → manipulate → release → rest. The person walks up to the
 object's back, reaches its grasp points (leaning and crouching as needed), holds it still for
 a moment (windows with c = 0, as in the paper), moves it with bounded hand forces (physics
-decides how it moves), lets go and steps back. Every take depends only on (seed, index), so a
+decides how it moves), lets go and steps back. A walk-in push (`Variation.walk_in_fraction`)
+runs idle → approach → push instead: the person reaches out while walking and pushes without
+stopping, as in the paper's released take. Every take depends only on (seed, index), so a
 dataset is the same whatever the number of worker processes.
 """
 
@@ -43,12 +45,16 @@ class Variation:
     distances, `gait_sway` scales the pelvis's bob, sway and surge and the trunk's pitch over
     each step (1: amplitudes as in the paper's released take; README, "The synthesizer"), and
     `swing_scale` lengthens each foot's swing (the walk clip's 0.5 s by default; the released
-    take's person, pushing a table, swings for about 0.66 s)."""
+    take's person, pushing a table, swings for about 0.66 s), and `walk_in_fraction` of the
+    forward pushes are walked into: the person arrives walking, reaches out on the way and
+    pushes at once, and the push cruises (the released take: walking at 0.45–0.57 m/s, the
+    table moving within 0.1 s of the hands' arrival and then at a steady 0.4 m/s)."""
 
     cruise_fraction: float = 0.0
     translation_scale: float = 1.0
     gait_sway: float = 0.0
     swing_scale: float = 1.0
+    walk_in_fraction: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.cruise_fraction <= 1.0:
@@ -61,6 +67,8 @@ class Variation:
             raise ValueError(f"gait_sway must be in [0, 3], got {self.gait_sway!r}")
         if not 0.5 <= self.swing_scale <= 3.0:
             raise ValueError(f"swing_scale must be in [0.5, 3], got {self.swing_scale!r}")
+        if not 0.0 <= self.walk_in_fraction <= 1.0:
+            raise ValueError(f"walk_in_fraction must be in [0, 1], got {self.walk_in_fraction!r}")
 
     def manifest(self) -> dict:
         """The fields that differ from the default, for the dataset's manifest."""
@@ -150,6 +158,12 @@ def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation(
     inst = CATALOGUE[spec.object_id]
     model = instance_model(spec.object_id)
     u = rng.uniform
+    # Drawn only when asked for, so that the default takes do not change.
+    walk_in = (
+        spec.action is Action.PUSH_FORWARD
+        and variation.walk_in_fraction > 0
+        and u() < variation.walk_in_fraction
+    )
 
     # Timeline (seconds). Take lengths follow the paper's 6.3 ± 1.4 s: the idle, manipulation
     # and rest phases stretch or shrink to a drawn total.
@@ -163,6 +177,10 @@ def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation(
     approach = max(0.7, 1.5 * approach_m / pace)
     reach = u(0.5, 0.8)
     hold_before, hold_after = u(0.1, 0.4), u(0.1, 0.3)
+    if walk_in:
+        walk_in_path = _walk_in(u)
+        approach_m, approach = walk_in_path.distance_m, walk_in_path.duration_s
+        hold_before = u(0.0, 0.1)
     manip = u(*MANIPULATION_S[_class_of(spec.action)])
     release, rest = u(0.4, 0.7), u(0.4, 1.1)
     base = idle + approach + reach + hold_before + manip + hold_after + release + rest
@@ -170,7 +188,11 @@ def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation(
     idle = max(0.2, idle + 0.25 * extra)
     yaw0 = u(-np.pi, np.pi)
     intent = make_intent(
-        spec.action, model, rng, variation.cruise_fraction, variation.translation_scale
+        spec.action,
+        model,
+        rng,
+        1.0 if walk_in else variation.cruise_fraction,
+        variation.translation_scale,
     )
     grasp_local = grasp_points(model, spec.action)
     path_m, peak_z = _intended_stance_path(intent, model, grasp_local)
@@ -179,7 +201,9 @@ def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation(
     # Room after the planned release for the hands to hold on while the object steadies.
     rest = max(0.3 + ManipulationPlan.max_hold_extra_s, rest + 0.3 * extra)
     t_arrive = idle + approach
-    t_contact = t_arrive + reach
+    # Walking in, the hands reach out on the way and touch a moment before the hips arrive, so
+    # that the object is under way as they do.
+    t_contact = t_arrive - walk_in_path.early_contact_s if walk_in else t_arrive + reach
     t_m0 = t_contact + hold_before
     t_m1 = t_m0 + manip
     t_release = t_m1 + hold_after
@@ -215,9 +239,12 @@ def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation(
     start = stance[0] - approach_m * fwd[0, :2] + u(-0.25, 0.25) * left[0, :2]
 
     hip_xy = stance.copy()
-    walk = body.minimum_jerk((t - idle) / approach)[:, None]
     before = t < t_arrive
-    hip_xy[before] = (start + walk * (stance[0] - start))[before]
+    if walk_in:
+        hip_xy = walk_in_path.hips(t - idle, start, stance)
+    else:
+        walk = body.minimum_jerk((t - idle) / approach)[:, None]
+        hip_xy[before] = (start + walk * (stance[0] - start))[before]
     # Step back once the hands are mostly off the object.
     back = (
         u(0.15, 0.3) * body.minimum_jerk((t - t_release - 0.5 * release) / (release + 0.3))[:, None]
@@ -229,7 +256,8 @@ def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation(
     heading = body.smooth(heading_obj + u(-0.08, 0.08), 0.08 * FPS)
 
     # Arms: reach out just before arriving, hold while in contact, come back on release.
-    reach_w = np.clip((t - (t_arrive - 0.1)) / (reach + 0.1), 0, 1)
+    reach_start = t_contact - reach - 0.1
+    reach_w = np.clip((t - reach_start) / (reach + 0.1), 0, 1)
     reach_w = np.where(t < t_release, reach_w, np.clip(1 - (t - t_release) / release, 0, 1))
     reach_w = np.stack([reach_w, reach_w], axis=1)
     lean, crouch = body.choose_lean_crouch(hip_xy, heading, track.grasp, b)
@@ -282,6 +310,45 @@ def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation(
         meta=meta,
         contact=track.contact.astype(np.uint8),
     )
+
+
+@dataclass(frozen=True)
+class _WalkIn:
+    """The hips of a walk-in push: from rest they speed up over `ramp_s` to a steady walk,
+    arrive at the object's back still walking, then hand over to the stance behind the moving
+    object over `handover_s`: they keep some way on while it starts (the hips come up to
+    the hands), so walking and pushing run together."""
+
+    speed_mps: float
+    ramp_s: float
+    duration_s: float
+    handover_s: float
+    early_contact_s: float  # the hands touch the object this long before the hips arrive
+
+    @property
+    def distance_m(self) -> float:
+        return self.speed_mps * (self.duration_s - self.ramp_s / 2)
+
+    def hips(self, t: np.ndarray, start: np.ndarray, stance: np.ndarray) -> np.ndarray:
+        """t (T,) seconds from the start of the approach; start (2,); stance (T, 2) → (T, 2)."""
+        along = stance[0] - start  # at distance_m, or a little more when started to one side
+        r = self.ramp_s
+        walked = np.where(
+            t < r,
+            np.clip(t, 0, None) / 2 - r / (2 * np.pi) * np.sin(np.pi * np.clip(t, 0, None) / r),
+            r / 2 + (t - r),
+        )  # the integral of a speed rising as a half cosine, then steady
+        walking = start + (walked / (self.duration_s - r / 2))[:, None] * along  # (T, 2)
+        handover = 1 - body.minimum_jerk((t - self.duration_s) / self.handover_s)[:, None]
+        arrived = (t >= self.duration_s)[:, None]
+        # Equal to the walk at arrival in place and speed; the stance once handed over.
+        return np.where(arrived, stance + handover * (walking - stance), walking)
+
+
+def _walk_in(u) -> _WalkIn:
+    speed, ramp = u(0.4, 0.65), u(0.3, 0.6)
+    distance = u(0.6, 1.2)
+    return _WalkIn(speed, ramp, distance / speed + ramp / 2, u(0.4, 0.8), u(0.15, 0.3))
 
 
 def _sway(hip_xy, heading, lean, feet: body.Feet, b, gait: body.Gait, scale: float, u):

@@ -245,3 +245,45 @@ def test_swing_scale_lengthens_each_swing():
     assert Variation(swing_scale=1.5).manifest() == {"swing_scale": 1.5}
     with pytest.raises(ValueError, match=r"swing_scale must be in \[0.5, 3\], got 0.2"):
         Variation(swing_scale=0.2)
+
+
+def test_walk_in_pushes_flow_from_walking():
+    """`walk_in_fraction`: a forward push is walked into, as in the released take (the hip at
+    0.47 m/s as the table starts), where a default push starts from standing; the hands still
+    hold their grasp points and the synthesizer's limits hold. Other actions and the default
+    takes are unchanged, and the fraction is checked."""
+
+    specs = dataset_specs(60, seed=2)
+    push = next(s for s in specs if s.action is Action.PUSH_FORWARD and s.object_id[:3] == "box")
+    plain, walk_in = (
+        synthesize_take(push, 2),
+        synthesize_take(push, 2, Variation(walk_in_fraction=1.0)),
+    )
+    assert take_stats(plain)["hip_speed_at_onset_mps"] < 0.05
+    stats = take_stats(walk_in)
+    assert 0.3 < stats["hip_speed_at_onset_mps"] < 0.7
+    limits = Limits()
+    assert stats["palm_to_grasp_max_m"] <= limits.palm_to_grasp_m
+    assert stats["foot_skate_max_m"] <= limits.foot_skate_m
+    assert stats["joint_speed_max"] <= limits.joint_speed_max
+    assert stats["untouched_motion_fraction"] <= limits.untouched_motion_fraction
+    tilt = next(s for s in specs if s.action is Action.TILT_LEFT)
+    np.testing.assert_array_equal(
+        synthesize_take(tilt, 2, Variation(walk_in_fraction=1.0)).skeleton,
+        synthesize_take(tilt, 2).skeleton,
+    )
+    np.testing.assert_array_equal(
+        synthesize_take(push, 2, Variation(walk_in_fraction=0.0)).skeleton, plain.skeleton
+    )
+    assert Variation(walk_in_fraction=0.5).manifest() == {"walk_in_fraction": 0.5}
+    with pytest.raises(ValueError, match=r"walk_in_fraction must be in \[0, 1\], got 2"):
+        Variation(walk_in_fraction=2)
+
+
+def test_hip_speed_at_onset_on_the_released_take(paper_sample_path):
+    """The released take's person walks into the push: the hip moves at about 0.47 m/s over
+    the 0.3 s before the table first moves."""
+    from capture.importers.paper import import_paper
+
+    (real,) = import_paper(paper_sample_path)
+    assert take_stats(real)["hip_speed_at_onset_mps"] == pytest.approx(0.47, abs=0.03)

@@ -9,7 +9,17 @@ import pytest
 
 from capture.skeleton import HIP
 from model import Predictor
-from model.probe import LEGS, PROBES, UPPER, probe, probed_humans
+from model.probe import (
+    LEGS,
+    PAIRINGS,
+    PROBES,
+    UPPER,
+    _relabellings,
+    probe,
+    probed_humans,
+    transplant,
+    transplanted,
+)
 
 
 @pytest.fixture(scope="module")
@@ -61,3 +71,66 @@ def test_the_command_prints_one_json_document():
     assert doc["method"] == "hogcn" and set(take["predicted_mm"]) == set(PROBES)
     assert take["windows"] == list(range(10, 18))
     assert all(0 <= v < 2000 for k in PROBES for v in take["predicted_mm"][k])
+
+
+@pytest.fixture(scope="module")
+def table_pushes(tmp_path_factory):
+    """Two synthetic table pushes, one walked into, as a dataset's windows."""
+    from capture.synth.actions import Action
+    from capture.synth.actors import ACTORS
+    from capture.synth.synthesize import TakeSpec, Variation, synthesize_take, take_name
+    from capture.take import save, write_manifest
+    from capture.windows import load_windows
+
+    out = tmp_path_factory.mktemp("table_pushes")
+    for i, obj in enumerate(("table1", "table2")):
+        spec = TakeSpec(i, ACTORS[i], obj, Action.PUSH_FORWARD)
+        save(synthesize_take(spec, 5, Variation(walk_in_fraction=1.0)), out / take_name(spec))
+    write_manifest(out)
+    return load_windows(out)
+
+
+def test_half_turn_relabelling_only_for_objects_that_have_one():
+    from capture.objects import instance_model
+
+    identity, turned = _relabellings("table1")
+    np.testing.assert_array_equal(identity, np.arange(12))
+    kp = instance_model("table1").keypoints
+    np.testing.assert_allclose(kp[turned], kp * [-1, -1, 1], atol=1e-6)
+    assert len(_relabellings("chair1")) == 1  # a chair has a front
+
+
+def test_transplant_swaps_people_and_keeps_each_one_with_its_object(real_windows, table_pushes):
+    """Each person keeps where they are against the object they came with, frame by frame
+    (the synthetic object is fitted onto the real one at frame K, and the other way round);
+    the objects are their own."""
+    combos, counts = transplanted(real_windows, "table1", table_pushes)
+    assert counts["real_windows"] == 8 and counts["pairs"] == 8 * counts["synthetic_windows"]
+    assert list(combos) == list(PAIRINGS)
+    (rh, rk), (sh_on_r, rk2), (rh_on_s, sk), (sh, sk2) = combos.values()
+    np.testing.assert_array_equal(rk, rk2)
+    np.testing.assert_array_equal(sk, sk2)
+
+    def against_object(h, k):  # each joint's distance to each keypoint
+        return np.linalg.norm(h[:, :, :, None] - k[:, :, None], axis=-1)
+
+    # At frame K a person sits on the other object as on their own, up to the shapes' fit
+    # (table1 onto table1 or table2: a few centimetres).
+    fit = 0.08
+    assert np.abs(against_object(sh_on_r, rk) - against_object(sh, sk))[:, -1].mean() < fit
+    assert np.abs(against_object(rh_on_s, sk) - against_object(rh, rk))[:, -1].mean() < fit
+    # A rigid move: the people keep their shape.
+    for moved, own in ((sh_on_r, sh), (rh_on_s, rh)):
+        bones = np.linalg.norm(moved[:, :, 1:] - moved[:, :, :1], axis=-1)
+        np.testing.assert_allclose(bones, np.linalg.norm(own[:, :, 1:] - own[:, :, :1], axis=-1),
+                                   atol=1e-6)  # fmt: skip
+
+
+def test_a_method_that_ignores_the_person_is_unmoved_by_a_transplant(real_windows, table_pushes):
+    r = transplant(Predictor.load("constant-velocity"), real_windows, "table1", table_pushes)
+    t = r["predicted_mm"]
+    assert t[PAIRINGS[0]] == pytest.approx(t[PAIRINGS[1]], abs=1e-3)
+    assert t[PAIRINGS[2]] == pytest.approx(t[PAIRINGS[3]], abs=1e-3)
+    assert 300 < t[PAIRINGS[0]] < 500  # the real table's constant-velocity travel (~411 mm)
+    with pytest.raises(ValueError, match="8 real, 0 synthetic of category chair"):
+        transplant(Predictor.load("constant-velocity"), real_windows, "chair1", table_pushes)
