@@ -215,9 +215,15 @@ def dataset_stats(takes: list[Take]) -> dict:
             doc["both_feet_still_while_moving"] = float(
                 np.median(col("both_feet_still_while_moving"))
             )
-        if col("hip_speed_at_onset_mps"):
-            doc["hip_speed_at_onset_mps"] = [
-                float(np.percentile(col("hip_speed_at_onset_mps"), q)) for q in (10, 50, 90)
+        # Over the forward pushes (the released take is one): other actions start standing.
+        onsets = [
+            p["hip_speed_at_onset_mps"]
+            for p, t in zip(per, takes, strict=True)
+            if t.meta.action.startswith("push") and p.get("hip_speed_at_onset_mps") is not None
+        ]
+        if onsets:
+            doc["push_hip_speed_at_onset_mps"] = [
+                float(np.percentile(onsets, q)) for q in (10, 50, 90)
             ]
         w = np.array(col("wrist_to_keypoint_while_moving_m"))
         if len(w):

@@ -220,8 +220,8 @@ def _stats_table(doc: dict) -> str:
             None,
         ),
         (
-            "hip speed as the object starts moving, p10/50/90 (m/s)",
-            "hip_speed_at_onset_mps",
+            "hip speed as a push starts, p10/50/90 (m/s)",
+            "push_hip_speed_at_onset_mps",
             None,
         ),
         ("foot skating per planted stretch, max (mm)", "foot_skate_max_mm", "≤ 20"),
@@ -245,12 +245,15 @@ def _stats_table(doc: dict) -> str:
             return "/".join(f"{x:.0f}" if abs(x) >= 100 else f"{x:.2g}" for x in v)
         return f"{v:.3g}" if isinstance(v, float) else str(v)
 
-    width = max(len(r[0]) for r in rows)
-    lines = [f"{'statistic':<{width}}  {'dataset':>14}  {'real sample':>14}  limit"]
-    for label, key, limit in rows:
-        lines.append(
-            f"{label:<{width}}  {fmt(syn.get(key)):>14}  {fmt(real.get(key)):>14}  {limit or ''}"
-        )
+    cells = [
+        (label, fmt(syn.get(key)), fmt(real.get(key)), limit or "") for label, key, limit in rows
+    ]
+    w = [
+        max(len(c[i]) for c in [*cells, ("statistic", "dataset", "real sample", "")])
+        for i in range(3)
+    ]
+    lines = [f"{'statistic':<{w[0]}}  {'dataset':>{w[1]}}  {'real sample':>{w[2]}}  limit"]
+    lines += [f"{a:<{w[0]}}  {b:>{w[1]}}  {c:>{w[2]}}  {d}".rstrip() for a, b, c, d in cells]
     return "\n".join(lines)
 
 

@@ -153,7 +153,15 @@ def transplanted(windows: dict[str, np.ndarray], instance: str, synthetic: Windo
         PAIRINGS[2]: (to_synthetic(rh), syn_k),
         PAIRINGS[3]: (syn_h, syn_k),
     }
-    counts = {"real_windows": len(real_i), "synthetic_windows": len(syn_i), "pairs": len(pairs)}
+    centre = synthetic.keypoints[syn_i].mean(2)
+    counts = {
+        "real_windows": len(real_i),
+        "synthetic_windows": len(syn_i),
+        "pairs": len(pairs),
+        "synthetic_true_mm": float(
+            1000 * np.linalg.norm(centre[:, -1] - centre[:, K], axis=-1).mean()
+        ),
+    }
     return combos, counts
 
 
@@ -180,7 +188,8 @@ def transplant_table(result: dict, method: str, true_mm: float) -> str:
     rows = [
         f"{method}: object travel over the next second (mm), people and objects swapped "
         f"({result['real_windows']} real × {result['synthetic_windows']} synthetic windows, "
-        f"{result['pairs']} pairs; the real object travels {true_mm:.0f})"
+        f"{result['pairs']} pairs; the real object travels {true_mm:.0f}, the synthetic ones "
+        f"{result['synthetic_true_mm']:.0f})"
     ]
     rows += [f"  {name:<36} {mm:6.0f}" for name, mm in result["predicted_mm"].items()]
     return "\n".join(rows)

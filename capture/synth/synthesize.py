@@ -256,7 +256,7 @@ def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation(
     heading = body.smooth(heading_obj + u(-0.08, 0.08), 0.08 * FPS)
 
     # Arms: reach out just before arriving, hold while in contact, come back on release.
-    reach_start = t_contact - reach - 0.1
+    reach_start = t_contact - reach - 0.1 if walk_in else t_arrive - 0.1
     reach_w = np.clip((t - reach_start) / (reach + 0.1), 0, 1)
     reach_w = np.where(t < t_release, reach_w, np.clip(1 - (t - t_release) / release, 0, 1))
     reach_w = np.stack([reach_w, reach_w], axis=1)

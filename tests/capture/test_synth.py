@@ -262,6 +262,8 @@ def test_walk_in_pushes_flow_from_walking():
     assert take_stats(plain)["hip_speed_at_onset_mps"] < 0.05
     stats = take_stats(walk_in)
     assert 0.3 < stats["hip_speed_at_onset_mps"] < 0.7
+    (p10, _, p90) = dataset_stats([plain, walk_in])["push_hip_speed_at_onset_mps"]
+    assert p10 < 0.1 < 0.3 < p90
     limits = Limits()
     assert stats["palm_to_grasp_max_m"] <= limits.palm_to_grasp_m
     assert stats["foot_skate_max_m"] <= limits.foot_skate_m

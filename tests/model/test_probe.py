@@ -132,5 +132,6 @@ def test_a_method_that_ignores_the_person_is_unmoved_by_a_transplant(real_window
     assert t[PAIRINGS[0]] == pytest.approx(t[PAIRINGS[1]], abs=1e-3)
     assert t[PAIRINGS[2]] == pytest.approx(t[PAIRINGS[3]], abs=1e-3)
     assert 300 < t[PAIRINGS[0]] < 500  # the real table's constant-velocity travel (~411 mm)
+    assert 0 < r["synthetic_true_mm"] < 1500
     with pytest.raises(ValueError, match="8 real, 0 synthetic of category chair"):
         transplant(Predictor.load("constant-velocity"), real_windows, "chair1", table_pushes)
