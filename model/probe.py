@@ -93,6 +93,10 @@ def table(result: dict, method: str) -> str:
 
 PAIRINGS = ("real object, real person", "real object, synthetic person",
             "synthetic object, real person", "synthetic object, synthetic person")  # fmt: skip
+# The real person on the real object with one part from the synthetic person: the pelvis's
+# path, or the legs or the upper body as they move about the pelvis (placed on the real one).
+PARTS = ("real person, synthetic hip path", "real person, synthetic legs about the hip",
+         "real person, synthetic upper body about the hip")  # fmt: skip
 
 
 def _speed_at_k(keypoints: np.ndarray) -> np.ndarray:
@@ -114,8 +118,9 @@ def _relabellings(instance: str) -> list[np.ndarray]:
 
 def transplanted(windows: dict[str, np.ndarray], instance: str, synthetic: Windows,
                  max_pairs: int = 4000) -> tuple[dict, dict]:  # fmt: skip
-    """The observed people and objects of `transplant`'s pairs, combined each way:
-    ({pairing: (human (P, 10, 21, 3), keypoints (P, 10, 12, 3))}, counts)."""
+    """The observed people and objects of `transplant`'s pairs, combined each way (`PAIRINGS`)
+    and part by part (`PARTS`): ({name: (human (P, 10, 21, 3), keypoints (P, 10, 12, 3))},
+    counts)."""
     real_h, real_k = windows["human"][:, :OBSERVED], windows["keypoints"][:, :OBSERVED]
     real_i = np.flatnonzero(_speed_at_k(real_k) >= STEADY_MPS)
     category = resolve_category(instance)
@@ -146,13 +151,20 @@ def transplanted(windows: dict[str, np.ndarray], instance: str, synthetic: Windo
     def to_synthetic(x):
         return np.einsum("nji,ntvj->ntvi", R, x - t[:, None, None])
 
-    rh = real_h[a].astype(np.float64)
+    rh, sh = real_h[a].astype(np.float64), to_real(syn_h)
     combos = {
         PAIRINGS[0]: (rh, rk),
-        PAIRINGS[1]: (to_real(syn_h), rk),
+        PAIRINGS[1]: (sh, rk),
         PAIRINGS[2]: (to_synthetic(rh), syn_k),
         PAIRINGS[3]: (syn_h, syn_k),
     }
+    r_hip, s_hip = rh[:, :, HIP : HIP + 1], sh[:, :, HIP : HIP + 1]
+    hip_path = rh + (s_hip - s_hip[:, K : K + 1]) - (r_hip - r_hip[:, K : K + 1])
+    combos[PARTS[0]] = (hip_path, rk)
+    for name, joints in ((PARTS[1], LEGS), (PARTS[2], UPPER)):
+        h = rh.copy()
+        h[:, :, joints] = r_hip + (sh - s_hip)[:, :, joints]
+        combos[name] = (h, rk)
     centre = synthetic.keypoints[syn_i].mean(2)
     counts = {
         "real_windows": len(real_i),
@@ -168,7 +180,8 @@ def transplanted(windows: dict[str, np.ndarray], instance: str, synthetic: Windo
 def transplant(predictor, windows: dict[str, np.ndarray], instance: str, synthetic: Windows,
                max_pairs: int = 4000) -> dict:  # fmt: skip
     """The predicted travel over the next second (mm, mean over pairs) with the real and the
-    synthetic people and objects combined each way (`PAIRINGS`). `windows` as
+    synthetic people and objects combined each way (`PAIRINGS`), and with parts of the real
+    person replaced by the synthetic one's (`PARTS`). `windows` as
     `capture.windows.take_windows` gives them, of the object `instance`; `synthetic`: windows
     of a synthetic dataset, of which those of the same category moving at `STEADY_MPS` to
     0.6 m/s at frame K are used (at most `max_pairs` pairs, evenly spaced)."""
@@ -191,5 +204,6 @@ def transplant_table(result: dict, method: str, true_mm: float) -> str:
         f"{result['pairs']} pairs; the real object travels {true_mm:.0f}, the synthetic ones "
         f"{result['synthetic_true_mm']:.0f})"
     ]
-    rows += [f"  {name:<36} {mm:6.0f}" for name, mm in result["predicted_mm"].items()]
+    width = max(map(len, result["predicted_mm"]))
+    rows += [f"  {name:<{width}} {mm:6.0f}" for name, mm in result["predicted_mm"].items()]
     return "\n".join(rows)

@@ -12,6 +12,7 @@ from model import Predictor
 from model.probe import (
     LEGS,
     PAIRINGS,
+    PARTS,
     PROBES,
     UPPER,
     _relabellings,
@@ -106,8 +107,8 @@ def test_transplant_swaps_people_and_keeps_each_one_with_its_object(real_windows
     the objects are their own."""
     combos, counts = transplanted(real_windows, "table1", table_pushes)
     assert counts["real_windows"] == 8 and counts["pairs"] == 8 * counts["synthetic_windows"]
-    assert list(combos) == list(PAIRINGS)
-    (rh, rk), (sh_on_r, rk2), (rh_on_s, sk), (sh, sk2) = combos.values()
+    assert list(combos) == [*PAIRINGS, *PARTS]
+    (rh, rk), (sh_on_r, rk2), (rh_on_s, sk), (sh, sk2) = (combos[p] for p in PAIRINGS)
     np.testing.assert_array_equal(rk, rk2)
     np.testing.assert_array_equal(sk, sk2)
 
@@ -119,6 +120,21 @@ def test_transplant_swaps_people_and_keeps_each_one_with_its_object(real_windows
     fit = 0.08
     assert np.abs(against_object(sh_on_r, rk) - against_object(sh, sk))[:, -1].mean() < fit
     assert np.abs(against_object(rh_on_s, sk) - against_object(rh, rk))[:, -1].mean() < fit
+    # The parts: the real person with the synthetic hip's path (the body rides along), or with
+    # the synthetic legs or upper body as they move about the hip.
+    hip_path, _ = combos[PARTS[0]]
+    np.testing.assert_allclose(
+        hip_path - hip_path[:, :, HIP : HIP + 1], rh - rh[:, :, HIP : HIP + 1], atol=1e-9
+    )
+    np.testing.assert_allclose(
+        np.diff(hip_path[:, :, HIP], axis=1), np.diff(sh_on_r[:, :, HIP], axis=1), atol=1e-9
+    )
+    for name, joints in ((PARTS[1], LEGS), (PARTS[2], UPPER)):
+        h, _ = combos[name]
+        kept = [j for j in range(21) if j not in joints]
+        np.testing.assert_array_equal(h[:, :, kept], rh[:, :, kept])
+        np.testing.assert_allclose(h[:, :, joints] - h[:, :, HIP : HIP + 1],
+                                   (sh_on_r - sh_on_r[:, :, HIP : HIP + 1])[:, :, joints], atol=1e-9)  # fmt: skip
     # A rigid move: the people keep their shape.
     for moved, own in ((sh_on_r, sh), (rh_on_s, rh)):
         bones = np.linalg.norm(moved[:, :, 1:] - moved[:, :, :1], axis=-1)
@@ -131,6 +147,7 @@ def test_a_method_that_ignores_the_person_is_unmoved_by_a_transplant(real_window
     t = r["predicted_mm"]
     assert t[PAIRINGS[0]] == pytest.approx(t[PAIRINGS[1]], abs=1e-3)
     assert t[PAIRINGS[2]] == pytest.approx(t[PAIRINGS[3]], abs=1e-3)
+    assert all(t[p] == pytest.approx(t[PAIRINGS[0]], abs=1e-3) for p in PARTS)
     assert 300 < t[PAIRINGS[0]] < 500  # the real table's constant-velocity travel (~411 mm)
     assert 0 < r["synthetic_true_mm"] < 1500
     with pytest.raises(ValueError, match="8 real, 0 synthetic of category chair"):
