@@ -33,6 +33,11 @@ def register(sub) -> None:
     )  # fmt: skip
     t.add_argument("--max-epochs", type=int, default=40)
     t.add_argument("--patience", type=int, default=4)
+    t.add_argument(
+        "--lr-drop", type=float, default=0.0, metavar="F",
+        help="at the first early stop, go back to the best epoch and go on at F × the learning "
+        "rate (default 0: stop)",
+    )  # fmt: skip
     t.add_argument("--max-minutes", type=float, default=60.0)
     t.add_argument("--json", action="store_true", help="print one JSON document")
     t.set_defaults(run=train)
@@ -84,7 +89,8 @@ def train(args: argparse.Namespace) -> int:
     from model.train import train as run
 
     config = TrainConfig(seed=args.seed, device=args.device, max_epochs=args.max_epochs, patience=args.patience,
-                         max_minutes=args.max_minutes, lr=args.lr, split=args.split)  # fmt: skip
+                         max_minutes=args.max_minutes, lr=args.lr, split=args.split,
+                         lr_drop=args.lr_drop)  # fmt: skip
     result = run(
         parse_method(args.model),
         args.data,

@@ -34,6 +34,9 @@ class TrainConfig:
     batch_size: int = 32  # the paper's
     max_epochs: int = 40
     patience: int = 4  # epochs without a better validation loss before stopping
+    # 0: stop then. Else the first time, go back to the best weights, multiply the learning
+    # rate by this and go on until `patience` epochs without a better one again.
+    lr_drop: float = 0.0
     max_minutes: float = 60.0
     seed: int = 0
     device: str = "auto"
@@ -47,6 +50,8 @@ class TrainConfig:
             raise ValueError(
                 f"TrainConfig batch_size, max_epochs and patience must be positive: {self!r}"
             )
+        if not 0 <= self.lr_drop < 1:
+            raise ValueError(f"TrainConfig.lr_drop must be in [0, 1), got {self.lr_drop!r}")
         if self.split not in ("take", "window"):
             raise ValueError(f"TrainConfig.split must be take or window, got {self.split!r}")
         if self.device not in ("auto", "cpu", "cuda"):
@@ -212,7 +217,7 @@ def train(
             "data_hash": start_from.get("data_hash"),
             "val_metrics": start_from.get("val_metrics"),
         }
-    start_epoch, best, best_epoch, history = 0, math.inf, -1, []
+    start_epoch, best, best_epoch, history, dropped_at = 0, math.inf, -1, [], None
     last = run_dir / "last.pt"
     resumed = False
     if last.is_file():  # resume (a fine-tuning run too: its own progress wins over the init)
@@ -236,6 +241,7 @@ def train(
                 doc["best_epoch"],
             )
             history = doc["history"]
+            dropped_at = doc.get("lr_dropped_at")
     if start_from is not None and not resumed:
         model.load_state_dict(start_from["state_dict"])
     # Skip the shuffles of epochs already done, so a resumed run sees the same batches.
@@ -278,14 +284,24 @@ def train(
             best, best_epoch = val["loss"], epoch
             save_checkpoint(out, model=model, method=method, model_config=cfg_dict,
                             meta=meta | {"epoch": epoch, "val_metrics": val})  # fmt: skip
-        save_checkpoint(last, model=model, method=method, model_config=cfg_dict, optimizer=optimizer,
-                        meta=meta | {"epoch": epoch, "best_val_loss": best, "best_epoch": best_epoch,
-                                     "history": history})  # fmt: skip
         _write_log(run_dir, history)
         if progress:
             print(f"{method.value} epoch {epoch}: train {running['loss']:.4f} val {val['loss']:.4f} "
                   f"(MPJPE-O {val['mpjpe_o'] * 1000:.1f} mm, MPJPE-H {val['mpjpe_h'] * 1000:.1f} mm)", flush=True)  # fmt: skip
-        if epoch - best_epoch >= config.patience:
+        waited = epoch - (best_epoch if dropped_at is None else max(best_epoch, dropped_at))
+        stop = waited >= config.patience
+        if stop and config.lr_drop and dropped_at is None:
+            model.load_state_dict(load_checkpoint(out)["state_dict"])
+            for group in optimizer.param_groups:
+                group["lr"] *= config.lr_drop
+            dropped_at, stop = epoch, False
+            if progress:
+                print(f"{method.value}: back to epoch {best_epoch}, learning rate "
+                      f"{optimizer.param_groups[0]['lr']:.2g}", flush=True)  # fmt: skip
+        save_checkpoint(last, model=model, method=method, model_config=cfg_dict, optimizer=optimizer,
+                        meta=meta | {"epoch": epoch, "best_val_loss": best, "best_epoch": best_epoch,
+                                     "history": history, "lr_dropped_at": dropped_at})  # fmt: skip
+        if stop:
             stopped = "early_stopping"
             break
         if (time.perf_counter() - began) / 60 > config.max_minutes:
@@ -293,7 +309,7 @@ def train(
             break
     _plot(run_dir, history)
     return {"method": method.value, "checkpoint": str(out), "best_epoch": best_epoch, "best_val_loss": best,
-            "epochs": len(history), "stopped": stopped, "seconds": round(time.perf_counter() - began, 1),
+            "epochs": len(history), "stopped": stopped, "lr_dropped_at": dropped_at, "seconds": round(time.perf_counter() - began, 1),
             "train_windows": len(train_set), "val_windows": len(val_set), "run_dir": str(run_dir)}  # fmt: skip
 
 

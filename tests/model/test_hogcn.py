@@ -254,3 +254,40 @@ def test_train_sets_model_fields_from_the_command_line(tmp_path, capsys):
     assert "takes the architecture of its init checkpoint" in refused(
         "--out", str(tmp_path / "c.pt"), "--init", str(out), *widths
     )
+
+
+def test_lr_drop_goes_back_to_the_best_epoch_once_then_stops(tmp_path, monkeypatch):
+    """`lr_drop`: at the first early stop the run goes on from the best weights at a lower
+    learning rate, and stops at the next; without it, it stops at the first. Validation losses
+    are scripted so that the epochs are known."""
+    import model.train as train_module
+    from capture.synth.synthesize import synthesize_dataset
+
+    data = synthesize_dataset(tmp_path / "data", n_takes=4, seed=5, workers=2).parent
+    small = {"human_channels": 8, "object_channels": 8, "fusion_channels": 8, "head_channels": 8}
+    losses = [1.0, 0.9, 0.95, 0.97, 0.8, 0.85, 0.86, 0.7]
+
+    def scripted(*_):
+        loss = losses[scripted.calls]
+        scripted.calls += 1
+        return {"loss": loss, "mpjpe_o": loss, "mpjpe_h": loss}
+
+    monkeypatch.setattr(train_module, "evaluate_loss", scripted)
+    runs = {}
+    for drop in (0.0, 0.3):
+        scripted.calls = 0
+        out = tmp_path / f"drop{drop}" / "hogcn.pt"
+        config = TrainConfig(max_epochs=8, patience=2, split="window", lr=1e-3, lr_drop=drop)
+        runs[drop] = train(Method.HOGCN, data, out, config, model_config=small, progress=False)
+        runs[drop]["lr"] = load_checkpoint(out.with_name("hogcn.run") / "last.pt")["optimizer"][
+            "param_groups"
+        ][0]["lr"]
+    plain, dropped = runs[0.0], runs[0.3]
+    assert (plain["epochs"], plain["best_epoch"], plain["lr_dropped_at"]) == (4, 1, None)
+    assert plain["lr"] == pytest.approx(1e-3)
+    # Epoch 3 waits the second epoch since epoch 1: back to epoch 1 at 3e-4; epoch 4 is better,
+    # epochs 5 and 6 are not: stop after epoch 6.
+    assert (dropped["epochs"], dropped["best_epoch"], dropped["lr_dropped_at"]) == (7, 4, 3)
+    assert dropped["stopped"] == "early_stopping" and dropped["lr"] == pytest.approx(3e-4)
+    with pytest.raises(ValueError, match=r"lr_drop must be in \[0, 1\), got 1.5"):
+        TrainConfig(lr_drop=1.5)
