@@ -47,8 +47,8 @@ class Variation:
     `swing_scale` lengthens each foot's swing (the walk clip's 0.5 s by default; the released
     take's person, pushing a table, swings for about 0.66 s), and `walk_in_fraction` of the
     forward pushes are walked into: the person arrives walking, reaches out on the way and
-    pushes at once, and the push cruises (the released take: walking at 0.45–0.57 m/s, the
-    table moving within 0.1 s of the hands' arrival and then at a steady 0.4 m/s)."""
+    pushes at once, and the push cruises (the released take: walking up at 0.45–0.57 m/s, the
+    hips still at 0.4 m/s as the table starts, which then moves at a steady 0.4 m/s)."""
 
     cruise_fraction: float = 0.0
     translation_scale: float = 1.0
@@ -238,12 +238,12 @@ def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation(
     stance = grasp_mid[:, :2] - standoff * fwd[:, :2]
     start = stance[0] - approach_m * fwd[0, :2] + u(-0.25, 0.25) * left[0, :2]
 
-    hip_xy = stance.copy()
-    before = t < t_arrive
     if walk_in:
         hip_xy = walk_in_path.hips(t - idle, start, stance)
     else:
+        hip_xy = stance.copy()
         walk = body.minimum_jerk((t - idle) / approach)[:, None]
+        before = t < t_arrive
         hip_xy[before] = (start + walk * (stance[0] - start))[before]
     # Step back once the hands are mostly off the object.
     back = (
