@@ -33,6 +33,7 @@ LEGS = tuple(JOINT[f"{s}{j}"] for s in "LR" for j in ("Thigh", "Shin", "Foot", "
 ARMS = tuple(f"{s}{j}" for s in "LR" for j in ("Shoulder", "UArm", "FArm", "Hand"))
 UPPER = tuple(JOINT[n] for n in ("Ab", "Chest", "Neck", "Head", *ARMS))
 STEADY_MPS = 0.3  # windows whose object moves at least this fast at frame K
+TRANSPLANT_MAX_MPS = 0.6  # synthetic partners no faster than this at frame K
 
 
 def probed_humans(human: np.ndarray, keypoints: np.ndarray) -> dict[str, np.ndarray]:
@@ -56,6 +57,18 @@ def probed_humans(human: np.ndarray, keypoints: np.ndarray) -> dict[str, np.ndar
     }
 
 
+def _speed_at_k(keypoints: np.ndarray) -> np.ndarray:
+    centre = keypoints.mean(2)
+    return np.linalg.norm(centre[:, K] - centre[:, K - 1], axis=-1) / SAMPLE_S
+
+
+def _true_travel_mm(keypoints: np.ndarray) -> np.ndarray:
+    """How far the object's centre truly moves from frame K to the last future frame (mm) in
+    whole windows (N, 20, 12, 3)."""
+    centre = keypoints.mean(2)
+    return 1000 * np.linalg.norm(centre[:, -1] - centre[:, K], axis=-1)
+
+
 def travel_mm(predictor, human, keypoints, objects) -> np.ndarray:
     """How far (mm) the method predicts the object's centre moves over the next second (N,)."""
     p = predictor.predict(human, keypoints, objects)
@@ -68,11 +81,10 @@ def probe(predictor, windows: dict[str, np.ndarray], objects: list[str]) -> dict
     which the object moves steadily at frame K are probed (`STEADY_MPS`); returns their indices,
     the true travel and each probe's predicted travel (mm)."""
     human, kp = windows["human"], windows["keypoints"]
-    centre = kp.mean(2)
     idx = np.flatnonzero(_speed_at_k(kp) >= STEADY_MPS)
     objects = [objects[i] for i in idx]
     h, k = human[idx, :OBSERVED], kp[idx, :OBSERVED]
-    true = 1000 * np.linalg.norm(centre[idx, -1] - centre[idx, K], axis=-1)
+    true = _true_travel_mm(kp[idx])
     predicted = {
         name: travel_mm(predictor, hp, k, objects) for name, hp in probed_humans(h, k).items()
     }
@@ -99,11 +111,6 @@ PARTS = ("real person, synthetic hip path", "real person, synthetic legs about t
          "real person, synthetic upper body about the hip")  # fmt: skip
 
 
-def _speed_at_k(keypoints: np.ndarray) -> np.ndarray:
-    centre = keypoints.mean(2)
-    return np.linalg.norm(centre[:, K] - centre[:, K - 1], axis=-1) / SAMPLE_S
-
-
 def _relabellings(instance: str) -> list[np.ndarray]:
     """Orders of the instance's keypoints that describe the same shape: itself, and the order
     after a half turn about the vertical where that maps the keypoints onto themselves (a
@@ -126,11 +133,12 @@ def transplanted(windows: dict[str, np.ndarray], instance: str, synthetic: Windo
     category = resolve_category(instance)
     same = np.array([resolve_category(str(o)) is category for o in synthetic.objects])
     speed = _speed_at_k(synthetic.keypoints[:, :OBSERVED])
-    syn_i = np.flatnonzero(same & (speed >= STEADY_MPS) & (speed <= 0.6))
+    syn_i = np.flatnonzero(same & (speed >= STEADY_MPS) & (speed <= TRANSPLANT_MAX_MPS))
     if not len(real_i) or not len(syn_i):
         raise ValueError(
             f"transplant needs steady windows on both sides: {len(real_i)} real, {len(syn_i)} "
-            f"synthetic of category {category} moving at {STEADY_MPS}–0.6 m/s at frame K"
+            f"synthetic of category {category} moving at {STEADY_MPS}–{TRANSPLANT_MAX_MPS} m/s "
+            "at frame K"
         )
     pairs = np.array([(a, b) for a in real_i for b in syn_i])
     pairs = pairs[np.linspace(0, len(pairs) - 1, min(len(pairs), max_pairs)).astype(int)]
@@ -165,14 +173,11 @@ def transplanted(windows: dict[str, np.ndarray], instance: str, synthetic: Windo
         h = rh.copy()
         h[:, :, joints] = r_hip + (sh - s_hip)[:, :, joints]
         combos[name] = (h, rk)
-    centre = synthetic.keypoints[syn_i].mean(2)
     counts = {
         "real_windows": len(real_i),
         "synthetic_windows": len(syn_i),
         "pairs": len(pairs),
-        "synthetic_true_mm": float(
-            1000 * np.linalg.norm(centre[:, -1] - centre[:, K], axis=-1).mean()
-        ),
+        "synthetic_true_mm": float(_true_travel_mm(synthetic.keypoints[syn_i]).mean()),
     }
     return combos, counts
 
@@ -184,7 +189,7 @@ def transplant(predictor, windows: dict[str, np.ndarray], instance: str, synthet
     person replaced by the synthetic one's (`PARTS`). `windows` as
     `capture.windows.take_windows` gives them, of the object `instance`; `synthetic`: windows
     of a synthetic dataset, of which those of the same category moving at `STEADY_MPS` to
-    0.6 m/s at frame K are used (at most `max_pairs` pairs, evenly spaced)."""
+    `TRANSPLANT_MAX_MPS` at frame K are used (at most `max_pairs` pairs, evenly spaced)."""
     combos, counts = transplanted(windows, instance, synthetic, max_pairs)
     objects = [instance] * counts["pairs"]
     travel = {
