@@ -149,16 +149,16 @@ class LiveViewer:
         """The newest prediction, thin, beyond the observed second."""
         from capture.objects import conceptual_model, resolve_category
         from capture.skeleton import BONES
-        from viewer.scene import PREDICTED_HUMAN, PREDICTED_OBJECT, SCREEN_PX, _segments
+        from viewer.scene import PREDICTED_HUMAN, PREDICTED_OBJECT, _segments, screen_px
 
         links = conceptual_model(resolve_category(obj)).links
         scene = self.server.scene
         h = self.drawing
         node = scene.add_line_segments("/live/next/human", _segments(new["human_pred"][-1], BONES),
-                                       colors=PREDICTED_HUMAN, **SCREEN_PX(2.0))  # fmt: skip
+                                       colors=PREDICTED_HUMAN, **screen_px(2.0))  # fmt: skip
         h.keep("predicted_human", node)
         node = scene.add_line_segments("/live/next/object", _segments(new["keypoints_pred"][-1], links),
-                                       colors=PREDICTED_OBJECT, **SCREEN_PX(2.0))  # fmt: skip
+                                       colors=PREDICTED_OBJECT, **screen_px(2.0))  # fmt: skip
         h.keep("predicted_object", node)
 
     def close(self) -> None:

@@ -24,7 +24,7 @@ TRUE_OBJECT = (20, 170, 60)  # green
 FLOOR = (200, 200, 200)
 
 
-def SCREEN_PX(width: float) -> dict:  # noqa: N802 (reads as a unit: **SCREEN_PX(2.0))
+def screen_px(width: float) -> dict:
     """Line thickness in screen pixels, whatever the distance (viser's `thickness_units`)."""
     return {"thickness": width, "thickness_units": "screen"}
 
@@ -129,14 +129,14 @@ class Drawing:
         self.keep(
             layer,
             scene.add_line_segments(
-                f"{base}/links", _segments(pose, pairs), colors=rgb, **SCREEN_PX(4.0)
+                f"{base}/links", _segments(pose, pairs), colors=rgb, **screen_px(4.0)
             ),
         )
         self.keep(layer, scene.add_point_cloud(f"{base}/points", pose.astype(np.float32), colors=rgb,
                                                point_size=point_size, point_shape=shape))  # fmt: skip
         self.keep(
             layer,
-            scene.add_line_segments(f"{base}/paths", _paths(track), colors=rgb, **SCREEN_PX(2.0)),
+            scene.add_line_segments(f"{base}/paths", _paths(track), colors=rgb, **screen_px(2.0)),
         )
 
 
