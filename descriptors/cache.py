@@ -31,20 +31,37 @@ class DescriptorCacheError(ValueError):
 
 
 def _model_fingerprint(category: Category) -> str:
-    """Hash of what a category's simulated body is: keypoints, mass, friction, parts."""
+    """Hash of what a category's simulated body is: keypoints, mass, friction, parts.
+
+    Every number is rounded to 10⁻⁹ (nanometres, nanoradians) before hashing: the parts'
+    sizes and orientations come from trigonometry whose last bit differs between CPUs (numpy
+    picks its SIMD kernels by instruction set), and a cache must not turn stale on another
+    machine for a difference of 10⁻¹⁷ m."""
     m = conceptual_model(category)
     doc = {
         "category": category.value,
         "dims": asdict(m.dims),
         "mass_kg": m.mass_kg,
         "friction": CONCEPTUAL_FRICTION[category],
-        "keypoints": np.round(m.keypoints, 9).tolist(),
+        "keypoints": m.keypoints.tolist(),
         "parts": [
             [p.shape.value, list(p.size), list(p.position), list(p.orientation), p.mass_fraction]
             for p in parts(m)
         ],
     }
-    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+    return hashlib.sha256(json.dumps(_rounded(doc), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _rounded(value):
+    """`value` (nested dicts, lists, tuples and numbers) with every float rounded to 9 decimals;
+    -0.0 becomes 0.0, so that a sign of zero does not count either."""
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_rounded(v) for v in value]
+    if isinstance(value, float | np.floating):
+        return round(float(value), 9) + 0.0
+    return value
 
 
 def fingerprints(settings: SimulationSettings) -> dict[str, str]:

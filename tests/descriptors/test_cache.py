@@ -56,6 +56,29 @@ def test_stale_model_is_named(committed, tmp_path, monkeypatch):
         cache.load(path)
 
 
+def test_model_fingerprint_ignores_the_last_bit_and_sees_a_micrometre(monkeypatch):
+    """The parts come from trigonometry whose last bit differs between CPUs (numpy's SIMD
+    kernels): one ulp must not make the cache stale, a micrometre must."""
+    real_parts = cache.parts
+    before = {c: cache._model_fingerprint(c) for c in Category}
+
+    def shifted(by):
+        def parts(model):
+            return [
+                dataclasses.replace(p, size=tuple(by(v) for v in p.size),
+                                    orientation=tuple(by(v) for v in p.orientation))
+                for p in real_parts(model)
+            ]  # fmt: skip
+
+        return parts
+
+    monkeypatch.setattr(cache, "parts", shifted(lambda v: float(np.nextafter(v, 1.0))))
+    assert {c: cache._model_fingerprint(c) for c in Category} == before
+    monkeypatch.setattr(cache, "parts", shifted(lambda v: v + 1e-6))
+    after = {c: cache._model_fingerprint(c) for c in Category}
+    assert all(after[c] != before[c] for c in Category)
+
+
 def test_corrupt_missing_and_pickled_caches_are_refused(committed, tmp_path):
     with pytest.raises(cache.DescriptorCacheError, match="does not exist"):
         cache.load(tmp_path / "none.npz")

@@ -127,7 +127,7 @@ class _Evil:
 def test_checkpoints_load_weights_only(tmp_path):
     evil = tmp_path / "evil.pt"
     with open(evil, "wb") as f:
-        pickle.dump({"version": 1, "state_dict": {}, "x": _Evil()}, f)
+        pickle.dump({"version": 1, "state_dict": {}, "x": _Evil()}, f, protocol=2)
     with pytest.raises(ValueError, match="cannot be loaded safely"):
         load_checkpoint(evil)
     with pytest.raises(ValueError, match="does not exist"):
