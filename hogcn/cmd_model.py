@@ -78,6 +78,11 @@ def register(sub) -> None:
         help="also swap the people between the real take's steady windows and this synthetic "
         "dataset's (model.probe.transplant)",
     )  # fmt: skip
+    pr.add_argument(
+        "--neighbours", type=Path, default=None, metavar="DATA",
+        help="also find the synthetic windows of this dataset that the method takes each real "
+        "window for, in its object head's features (model.probe.neighbours; HO-GCN variants)",
+    )  # fmt: skip
     pr.add_argument("--json", action="store_true", help="print one JSON document")
     pr.set_defaults(run=probe)
 
@@ -148,22 +153,19 @@ def evaluate(args: argparse.Namespace) -> int:
 
 def probe(args: argparse.Namespace) -> int:
     from capture.importers.paper import import_paper
-    from capture.windows import take_windows
+    from capture.windows import load_windows, take_windows
     from hogcn.cli import UsageError, emit
     from hogcn.cmd_data import _default_real
     from model import Predictor
+    from model.probe import neighbours, neighbours_table, table, transplant, transplant_table
     from model.probe import probe as run
-    from model.probe import table, transplant, transplant_table
 
     files = args.real if args.real is not None else _default_real()
     if not files:
         raise UsageError("no released take given (--real) or found in shared/data/real")
     predictor = Predictor.load(args.method, checkpoint=args.checkpoint)
-    synthetic = None
-    if args.transplant is not None:
-        from capture.windows import load_windows
-
-        synthetic = load_windows(args.transplant)
+    synthetic = load_windows(args.transplant) if args.transplant is not None else None
+    nearest = load_windows(args.neighbours) if args.neighbours is not None else None
     doc, texts = {"method": predictor.method.value, "takes": {}}, []
     for f in files:
         for i, take in enumerate(import_paper(f)):
@@ -177,5 +179,12 @@ def probe(args: argparse.Namespace) -> int:
                 t = transplant(predictor, w, take.meta.object, synthetic)
                 doc["takes"][name]["transplant"] = t
                 texts.append(transplant_table(t, doc["method"], r["true_mm"].mean()))
+            if nearest is not None:
+                try:
+                    n = neighbours(predictor, w, take.meta.object, nearest)
+                except ValueError as e:
+                    raise UsageError(f"--neighbours: {e}") from None
+                doc["takes"][name]["neighbours"] = n
+                texts.append(neighbours_table(n, doc["method"]))
     emit(doc, as_json=args.json, text="\n\n".join(texts))
     return 0

@@ -89,15 +89,18 @@ class HOGCNConfig:
 
 
 class STGConv(nn.Module):
-    """Spatial graph convolution over K partitions, then a temporal convolution, with a residual.
+    """Spatial graph convolution over the two distance partitions, then a temporal convolution,
+    with a residual.
 
-    Shape: x (N, C_in, T, V), A (K, V, V) shared or (N, K, V, V) per sample → (N, C_out, T, V).
+    Shape: x (N, C_in, T, V); the graph as `self_weight` (V,) or (N, V), the diagonal of
+    partition 0, and `neighbours` (V, W) or (N, V, W), partition 1, shared or per sample
+    (`split_partitions`) → (N, C_out, T, W).
     """
 
-    def __init__(self, c_in: int, c_out: int, k: int = 2) -> None:
+    def __init__(self, c_in: int, c_out: int) -> None:
         super().__init__()
-        self.k, self.c_out = k, c_out
-        self.spatial = nn.Conv2d(c_in, c_out * k, 1)
+        self.c_out = c_out
+        self.spatial = nn.Conv2d(c_in, c_out * 2, 1)  # one C_out block per partition
         self.temporal = nn.Sequential(
             nn.BatchNorm2d(c_out),
             nn.ReLU(inplace=True),
@@ -111,16 +114,27 @@ class STGConv(nn.Module):
         )
         self.relu = nn.ReLU(inplace=True)
 
-    def forward(self, x: torch.Tensor, A: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self, x: torch.Tensor, self_weight: torch.Tensor, neighbours: torch.Tensor
+    ) -> torch.Tensor:
         # Frames and nodes are fixed for a model, the batch is not: static sizes (Python ints,
         # constants in an exported graph) and -1 for the batch spare ONNX Runtime the shape
         # arithmetic of a dynamic reshape.
-        T, V, W = int(x.shape[2]), int(x.shape[3]), int(A.shape[-1])
-        # Σ_k Σ_v y[n,k,c,t,v] A[(n,)k,v,w] as one (batched) matmul per partition and a sum: the
-        # same function as the einsum, which ONNX Runtime runs 1.1–1.5× slower.
-        y = self.spatial(x).view(-1, self.k, self.c_out * T, V)  # (N, K, C_out·T, V)
-        y = torch.matmul(y, A).sum(1).view(-1, self.c_out, T, W)  # (N, C_out, T, W)
+        T, V, W = int(x.shape[2]), int(x.shape[3]), int(neighbours.shape[-1])
+        # Σ_k Σ_v y[n,k,c,t,v] A[(n,)k,v,w]. Partition 0 is each node alone (a diagonal), so
+        # its product is a scale per node; only the neighbours need a (batched) matmul: the
+        # same function as the einsum over both partitions at half the graph's work.
+        y = self.spatial(x).view(-1, 2, self.c_out * T, V)  # (N, 2, C_out·T, V)
+        y = y[:, 0] * self_weight.unsqueeze(-2) + torch.matmul(y[:, 1], neighbours)
+        y = y.view(-1, self.c_out, T, W)  # (N, C_out, T, W)
         return self.relu(self.temporal(y) + self.residual(x))
+
+
+def split_partitions(A: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """A (…, 2, V, V) → partition 0's diagonal (…, V) and partition 1 (…, V, V).
+
+    Partition 0 holds only self links (`model.graph`), so its column sums are its diagonal."""
+    return A[..., 0, :, :].sum(-2), A[..., 1, :, :]
 
 
 class HOGCN(nn.Module):
@@ -209,8 +223,9 @@ class HOGCN(nn.Module):
         `descriptor` is accepted for the common interface; U comes from the model's own buffer by
         category, so that training and serving cannot disagree on it."""
         x = torch.cat([human, _velocity(human)], 1)  # (N, 6, T, 21)
+        graph_h = split_partitions(self.A_h)
         for block in self.human_branch:
-            x = block(x, self.A_h)
+            x = block(x, *graph_h)
         v = self.config.variant
         if self.uses_object:
             hands = human[:, :, :, [LEFT_HAND, RIGHT_HAND]]  # (N, 3, T, 2)
@@ -222,11 +237,12 @@ class HOGCN(nn.Module):
                 o = o + self.context_in(self._context(category))[:, :, None, None]
             o = self.object_encoder(o)  # (N, C, T, 12)
             x = torch.cat([x, o], -1)  # (N, C, T, 33)
-            A = self.A_ho[category]  # (N, K, 33, 33)
+            self_weight, neighbours = split_partitions(self.A_ho)  # (6, 33), (6, 33, 33)
+            graph = self_weight[category], neighbours[category]  # per window
         else:
-            A = self.A_h
+            graph = graph_h
         for block in self.fusion:
-            x = block(x, A)  # (N, C_f, T, V)
+            x = block(x, *graph)  # (N, C_f, T, V)
 
         # ST fusion: what happens over time (pooled over nodes) and where (pooled over time).
         fused = self.st_fusion(torch.cat([x.mean(3).flatten(1), x.mean(2).flatten(1)], 1))  # (N, F)
@@ -245,7 +261,7 @@ class HOGCN(nn.Module):
             step = (centre[:, :, -1] - centre[:, :, -2])[:, None]  # (N, 1, 3), per window step
             delta = torch.cat([delta[..., :3] + self.steps[:, None] * step, delta[..., 3:]], -1)
 
-        h = self.to_frames(self.human_head(x, A))  # (N, 10, T, V)
+        h = self.to_frames(self.human_head(x, *graph))  # (N, 10, T, V)
         offsets = self.to_pose(h.flatten(2)).view(-1, T_OUT, V_HUMAN, 3)
         last = human[:, :, -1].transpose(1, 2)  # (N, 21, 3): poses are residuals on frame K
         return {

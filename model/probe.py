@@ -19,6 +19,9 @@ each steady real window with each synthetic window whose object (same category) 
 steadily, fits the synthetic object onto the real one at frame K, and swaps the people
 between them, so that the real person pushes a synthetic object's motion and a synthetic
 person the real one's.
+
+`neighbours` asks what the method takes each real window for: the synthetic windows nearest
+to it in what the object head reads (HO-GCN variants), with their motion and travel.
 """
 
 import numpy as np
@@ -211,4 +214,123 @@ def transplant_table(result: dict, method: str, true_mm: float) -> str:
     ]
     width = max(map(len, result["predicted_mm"]))
     rows += [f"  {name:<{width}} {mm:6.0f}" for name, mm in result["predicted_mm"].items()]
+    return "\n".join(rows)
+
+
+NEIGHBOURS = 30  # synthetic windows nearest to each real one
+TREND_S = 0.3  # the object's speed change over this long before frame K
+TREND_MPS = 0.05  # … beyond this is speeding up or slowing down
+
+
+def features(predictor, human: np.ndarray, keypoints: np.ndarray, objects) -> np.ndarray:
+    """What an HO-GCN variant's object head reads for each window: the ST-fusion features and
+    the weighted descriptor (or keypoints), concatenated: (N, F). Observed frames, world frame."""
+    import torch
+
+    from model.prepare import category_indices, observed_inputs
+
+    model = predictor.model
+    if model is None or not hasattr(model, "object_head"):
+        raise ValueError(
+            f"method {predictor.method.value!r} has no object head to read features from; "
+            "neighbours work for hogcn, hogcn-nodesc, hogcn-onehot and basegcn"
+        )
+    h, k, _ = observed_inputs(human[:, :OBSERVED], keypoints[:, :OBSERVED])
+    category = torch.from_numpy(category_indices(objects))
+    out: list[torch.Tensor] = []
+    hook = model.object_head.register_forward_hook(lambda m, inputs, y: out.append(inputs[0]))
+    try:
+        model.eval()
+        with torch.no_grad():
+            for s in range(0, len(h), 512):
+                model(h[s : s + 512], k[s : s + 512], None, category[s : s + 512])
+    finally:
+        hook.remove()
+    return torch.cat(out).numpy()
+
+
+def _trend(keypoints: np.ndarray) -> np.ndarray:
+    """The object's speed at frame K less its speed TREND_S earlier (m/s)."""
+    centre = keypoints.mean(2)
+    back = round(TREND_S / SAMPLE_S)
+    earlier = np.linalg.norm(centre[:, K - back] - centre[:, K - back - 1], axis=-1) / SAMPLE_S
+    return _speed_at_k(keypoints) - earlier
+
+
+def neighbours(predictor, windows: dict[str, np.ndarray], instance: str, synthetic: Windows,
+               k: int = NEIGHBOURS, reference: int = 500) -> dict:  # fmt: skip
+    """Which synthetic windows the method takes each real window for: the `k` nearest in its
+    object head's features (`features`, standardised over the synthetic windows).
+
+    Per real window: how far its nearest synthetic window is, as a multiple of how far a
+    synthetic window's nearest window of another take is (the median over `reference` of them,
+    evenly spaced: a sim-to-real gap in the model's own terms); the real object's speed and
+    trend at frame K; and the neighbours' mean speed, trend, true and predicted travel over
+    the next second, and their shares slowing down and speeding up (`TREND_MPS`)."""
+    import torch
+
+    real_h, real_k = windows["human"], windows["keypoints"]
+    syn_f = features(predictor, synthetic.human, synthetic.keypoints, list(synthetic.objects))
+    real_f = features(predictor, real_h, real_k, [instance] * len(real_h))
+    mean, scale = syn_f.mean(0), syn_f.std(0) + 1e-6
+    syn_t = torch.from_numpy((syn_f - mean) / scale)
+    real_t = torch.from_numpy((real_f - mean) / scale)
+
+    ref = np.linspace(0, len(syn_f) - 1, min(reference, len(syn_f))).astype(int)
+    d_ref = torch.cdist(syn_t[ref], syn_t).numpy()
+    d_ref[synthetic.take[ref][:, None] == synthetic.take[None, :]] = np.inf  # other takes only
+    typical = float(np.median(d_ref.min(1)))
+
+    d = torch.cdist(real_t, syn_t).numpy()
+    nearest = np.argsort(d, 1)[:, :k]
+    syn_speed, syn_trend = _speed_at_k(synthetic.keypoints), _trend(synthetic.keypoints)
+    syn_true = _true_travel_mm(synthetic.keypoints)
+    syn_pred = travel_mm(predictor, synthetic.human[:, :OBSERVED],
+                         synthetic.keypoints[:, :OBSERVED], list(synthetic.objects))  # fmt: skip
+    objects = [instance] * len(real_h)
+    real = {
+        "speed_mps": _speed_at_k(real_k),
+        "trend_mps": _trend(real_k),
+        "true_mm": _true_travel_mm(real_k),
+        "predicted_mm": travel_mm(predictor, real_h[:, :OBSERVED], real_k[:, :OBSERVED], objects),
+    }
+    rows = []
+    for i, nn in enumerate(nearest):
+        rows.append({
+            "distance": float(d[i, nn[0]] / typical),
+            **{name: float(v[i]) for name, v in real.items()},
+            "neighbours": {
+                "speed_mps": float(syn_speed[nn].mean()),
+                "trend_mps": float(syn_trend[nn].mean()),
+                "slowing": float((syn_trend[nn] < -TREND_MPS).mean()),
+                "speeding_up": float((syn_trend[nn] > TREND_MPS).mean()),
+                "true_mm": float(syn_true[nn].mean()),
+                "predicted_mm": float(syn_pred[nn].mean()),
+                "push_forward": float((synthetic.actions[nn] == "push_forward").mean()),
+            },
+        })  # fmt: skip
+    return {"k": k, "typical_distance": typical, "synthetic_windows": len(syn_f), "windows": rows}
+
+
+def neighbours_table(result: dict, method: str) -> str:
+    """`neighbours` as plain text: one row per real window."""
+    head = (f"{'window':>6} {'dist':>5} {'speed':>6} {'trend':>6} {'true':>5} {'pred':>5}  │"
+            f" {'speed':>6} {'trend':>6} {'slow':>5} {'faster':>6} {'true':>5} {'pred':>5}")  # fmt: skip
+    rows = [
+        f"{method}: each real window's {result['k']} nearest of {result['synthetic_windows']} "
+        "synthetic windows in the object head's features (dist: to the nearest, × a synthetic "
+        "window's to its nearest of another take; speed, trend in m/s at frame K; true, pred: "
+        "travel over the next second in mm; slow, faster: shares of neighbours slowing down or "
+        "speeding up)",
+        f"{'real window':>44}  │ {'its synthetic neighbours':>24}",
+        head,
+    ]
+    for i, r in enumerate(result["windows"]):
+        n = r["neighbours"]
+        rows.append(
+            f"{i:>6} {r['distance']:5.1f} {r['speed_mps']:6.2f} {r['trend_mps']:+6.2f} "
+            f"{r['true_mm']:5.0f} {r['predicted_mm']:5.0f}  │ {n['speed_mps']:6.2f} "
+            f"{n['trend_mps']:+6.2f} {n['slowing']:5.0%} {n['speeding_up']:6.0%} "
+            f"{n['true_mm']:5.0f} {n['predicted_mm']:5.0f}"
+        )
     return "\n".join(rows)

@@ -41,6 +41,29 @@ def test_shapes_and_gradients(U, variant):
     assert not dead, dead
 
 
+def test_graph_convolution_is_the_einsum_over_both_partitions():
+    """STGConv scales by partition 0 (self links only) and multiplies by partition 1: the same
+    function as Σ_k y_k A_k, for the shared graph H and per-window graphs H+O."""
+    from model.graph import human_graph, human_object_graphs
+    from model.hogcn import STGConv, split_partitions
+
+    A_h, A_ho = torch.as_tensor(human_graph()), torch.as_tensor(human_object_graphs())
+    for A in (A_h, *A_ho):
+        assert torch.equal(A[0], torch.diag(torch.diagonal(A[0])))  # partition 0: self links
+    block = STGConv(6, 8).eval()
+    g = torch.Generator().manual_seed(1)
+    for x, A in [(torch.randn(3, 6, 10, 21, generator=g), A_h),
+                 (torch.randn(3, 6, 10, 33, generator=g), A_ho[torch.tensor([0, 3, 5])])]:  # fmt: skip
+        y = block.spatial(x).view(3, 2, 8, 10, x.shape[-1])
+        expected = block.relu(
+            block.temporal(torch.einsum("nkctv,nkvw->nctw", y, A.expand(3, *A.shape[-3:])))
+            + block.residual(x)
+        )
+        with torch.no_grad():
+            got = block(x, *split_partitions(A))
+        assert torch.allclose(got, expected, atol=1e-5), (got - expected).abs().max()
+
+
 def test_what_each_variant_sees(U):
     h, k, _ = _inputs(2)
     chair, box = torch.tensor([0, 0]), torch.tensor([3, 3])

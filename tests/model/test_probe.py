@@ -16,6 +16,7 @@ from model.probe import (
     PROBES,
     UPPER,
     _relabellings,
+    neighbours,
     probe,
     probed_humans,
     transplant,
@@ -75,20 +76,27 @@ def test_the_command_prints_one_json_document():
 
 
 @pytest.fixture(scope="module")
-def table_pushes(tmp_path_factory):
-    """Two synthetic table pushes, one walked into, as a dataset's windows."""
+def table_push_dir(tmp_path_factory):
+    """Two synthetic table pushes, both walked into, as a dataset folder."""
     from capture.synth.actions import Action
     from capture.synth.actors import ACTORS
     from capture.synth.synthesize import TakeSpec, Variation, synthesize_take, take_name
     from capture.take import save, write_manifest
-    from capture.windows import load_windows
 
     out = tmp_path_factory.mktemp("table_pushes")
     for i, obj in enumerate(("table1", "table2")):
         spec = TakeSpec(i, ACTORS[i], obj, Action.PUSH_FORWARD)
         save(synthesize_take(spec, 5, Variation(walk_in_fraction=1.0)), out / take_name(spec))
     write_manifest(out)
-    return load_windows(out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def table_pushes(table_push_dir):
+    """`table_push_dir`'s windows."""
+    from capture.windows import load_windows
+
+    return load_windows(table_push_dir)
 
 
 def test_half_turn_relabelling_only_for_objects_that_have_one():
@@ -152,3 +160,36 @@ def test_a_method_that_ignores_the_person_is_unmoved_by_a_transplant(real_window
     assert 0 < r["synthetic_true_mm"] < 1500
     with pytest.raises(ValueError, match="8 real, 0 synthetic of category chair"):
         transplant(Predictor.load("constant-velocity"), real_windows, "chair1", table_pushes)
+
+
+def test_a_synthetic_window_is_its_own_nearest_neighbour(real_windows, table_pushes):
+    """Fed back as if it were real, a synthetic window finds itself (distance 0, its own speed,
+    trend and travel); the real take's windows all get a finite distance and neighbours."""
+    w = table_pushes
+    i = int(np.argmax(np.linalg.norm(np.diff(w.keypoints[:, 8:10].mean(2), axis=1), axis=-1)))
+    one = {"human": w.human[i : i + 1], "keypoints": w.keypoints[i : i + 1]}
+    hogcn = Predictor.load("hogcn")
+    r = neighbours(hogcn, one, str(w.objects[i]), w, k=1)
+    (row,) = r["windows"]
+    assert row["distance"] < 0.01 and r["typical_distance"] > 0  # cdist rounds at ~1e-3
+    n = row["neighbours"]
+    assert row["speed_mps"] > 0.05  # a moving window
+    for key in ("speed_mps", "trend_mps", "true_mm", "predicted_mm"):
+        assert n[key] == pytest.approx(row[key], rel=1e-3, abs=1e-3), key
+    r = neighbours(hogcn, real_windows, "table1", w, k=5)
+    assert len(r["windows"]) == 18 and r["synthetic_windows"] == len(w)
+    assert all(np.isfinite(x["distance"]) and 0 <= x["neighbours"]["slowing"] <= 1
+               for x in r["windows"])  # fmt: skip
+    with pytest.raises(ValueError, match="'cte' has no object head"):
+        neighbours(Predictor.load("cte"), real_windows, "table1", w)
+
+
+def test_the_command_prints_neighbours(table_push_dir):
+    out = subprocess.run(
+        [sys.executable, "-m", "hogcn", "probe", "--method", "hogcn-nodesc", "--json",
+         "--neighbours", str(table_push_dir)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    (take,) = json.loads(out.stdout)["takes"].values()
+    assert len(take["neighbours"]["windows"]) == 18
