@@ -39,6 +39,7 @@ REQUIRED_KEYS = frozenset(
 )
 OPTIONAL_KEYS = frozenset({"contact"})
 MANIFEST = "manifest.json"
+CACHE_PREFIX = "windows-"  # derived files in a dataset folder, not takes
 
 
 class TakeError(ValueError):
@@ -254,11 +255,17 @@ def load(path: str | Path, *, check: bool = True) -> Take:
     return take
 
 
+def take_files(directory: str | Path) -> list[Path]:
+    """The take files of a dataset folder, sorted: its `.npz` files less the windows cache
+    (`capture.windows.load_windows`) that training and evaluation leave beside them."""
+    return [p for p in sorted(Path(directory).glob("*.npz")) if not p.name.startswith(CACHE_PREFIX)]
+
+
 def write_manifest(directory: str | Path, extra: dict | None = None) -> Path:
     """List every take of a dataset folder with its metadata, in `manifest.json`."""
     directory = Path(directory)
     entries = []
-    for p in sorted(directory.glob("*.npz")):
+    for p in take_files(directory):
         t = load(p, check=False)
         entries.append(
             {"file": p.name, "frames": t.num_frames, "fps": t.fps, **json.loads(t.meta.to_json())}

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from capture import geometry as g
-from capture.take import MANIFEST, Take, load, read_manifest
+from capture.take import CACHE_PREFIX, MANIFEST, Take, load, read_manifest, take_files
 
 WINDOW_S, STEP_S, SAMPLE_S = 2.0, 0.1, 0.1
 FRAMES, OBSERVED = 20, 10
@@ -156,9 +156,7 @@ def dataset_fingerprint(directory: Path) -> str:
     """Hash of a dataset's manifest and its takes' sizes and times: the windows' cache key."""
     h = hashlib.sha256()
     h.update((directory / MANIFEST).read_bytes())
-    for p in sorted(directory.glob("*.npz")):
-        if p.name.startswith("windows-"):
-            continue
+    for p in take_files(directory):
         st = p.stat()
         h.update(f"{p.name}:{st.st_size}:{st.st_mtime_ns}".encode())
     return h.hexdigest()[:16]
@@ -198,7 +196,7 @@ def build_windows(directory: str | Path) -> Windows:
 def load_windows(directory: str | Path) -> Windows:
     """`build_windows`, cached in the dataset folder (`windows-<fingerprint>.npz`)."""
     directory = Path(directory)
-    path = directory / f"windows-{dataset_fingerprint(directory)}.npz"
+    path = directory / f"{CACHE_PREFIX}{dataset_fingerprint(directory)}.npz"
     if path.is_file():
         with np.load(path, allow_pickle=False) as f:
             d = {k: f[k] for k in f.files}
@@ -209,7 +207,7 @@ def load_windows(directory: str | Path) -> Windows:
         k: list(getattr(w, k))
         for k in ("take_names", "take_objects", "take_actions", "take_actors")
     }
-    for old in directory.glob("windows-*.npz"):
+    for old in directory.glob(f"{CACHE_PREFIX}*.npz"):
         old.unlink()
     tmp = path.with_name(path.name + ".tmp.npz")
     np.savez(

@@ -20,6 +20,7 @@ def register(sub) -> None:
     d.add_argument("--json", action="store_true", help="print one JSON document")
     d.set_defaults(run=bench_descriptors)
     register_model(bsub)
+    register_train(bsub)
     from hogcn import bench_http, bench_server
 
     bench_server.register(bsub)
@@ -76,16 +77,119 @@ def bench_descriptors(args: argparse.Namespace) -> int:
     return 0
 
 
-def register_model(bsub) -> None:
-    m = bsub.add_parser(
-        "model", help="parameters, FLOPs, latency and throughput of each learned method"
-    )
-    m.add_argument(
+def _checkpoints_parser(bsub, name: str, help: str, run) -> argparse.ArgumentParser:
+    """A benchmark of the learned methods: a folder of checkpoints and --json."""
+    p = bsub.add_parser(name, help=help)
+    p.add_argument(
         "--checkpoints", type=str, default=None, help="folder of checkpoints (default: bundled)"
     )
+    p.add_argument("--json", action="store_true", help="print one JSON document")
+    p.set_defaults(run=run)
+    return p
+
+
+def register_model(bsub) -> None:
+    m = _checkpoints_parser(
+        bsub,
+        "model",
+        "parameters, FLOPs, latency and throughput of each learned method",
+        bench_model,
+    )
     m.add_argument("--repeats", type=int, default=50, help="timed single-window calls")
-    m.add_argument("--json", action="store_true", help="print one JSON document")
-    m.set_defaults(run=bench_model)
+
+
+def register_train(bsub) -> None:
+    t = _checkpoints_parser(
+        bsub,
+        "train",
+        "time and FLOPs of one training step of each learned method (batch 32)",
+        bench_train,
+    )
+    t.add_argument("--steps", type=int, default=40, help="timed steps per method and layout")
+
+
+def bench_train(args: argparse.Namespace) -> int:
+    """One optimiser step (forward, the loss of Eq. 1, backward, Adam) at the training batch
+    size, on each bundled checkpoint's architecture, and for the HO-GCN variants in both layouts
+    of their graph convolutions; the epoch it implies on the checkpoint's training set."""
+    import math
+    from pathlib import Path
+
+    import torch
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from hogcn.cli import emit
+    from model.hogcn import HOGCN
+    from model.methods import Method, build
+    from model.predictor import CHECKPOINTS
+    from model.runtime import probe_inputs
+    from model.train import TrainConfig, adam, load_checkpoint, losses
+
+    folder = Path(args.checkpoints) if args.checkpoints else CHECKPOINTS
+    n = TrainConfig().batch_size
+    a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
+    peak_gflops = 2 * 1024**3 / (min(_latency(lambda: a @ b, 10)) / 1e3) / 1e9
+    human, keypoints, category = probe_inputs(n)
+    batch = {
+        "human_in": human, "keypoints_in": keypoints, "category": category,
+        "human_out": human[:, :, -1:].permute(0, 2, 3, 1).expand(n, 10, 21, 3).contiguous(),
+        "keypoints_out": keypoints[:, :, -1:].permute(0, 2, 3, 1).expand(n, 10, 12, 3).contiguous(),
+        "delta": torch.zeros(n, 10, 6), "moving": torch.ones(n, 10),
+    }  # fmt: skip
+    descriptors = None
+    rows = []
+    for method in Method:
+        path = folder / f"{method.value}.pt"
+        if not method.learned or not path.is_file():
+            continue
+        if descriptors is None:
+            from descriptors import cache
+
+            descriptors = cache.load()
+        doc = load_checkpoint(path)
+        model, _ = build(method, descriptors, doc["model_config"])
+        two = isinstance(model, HOGCN)
+        layouts = {"node-major": True, "channels-first": False} if two else {"-": None}
+        for layout, node_major in layouts.items():
+            model.train()
+            optimizer = adam(model, TrainConfig().lr)
+            kwargs = {} if node_major is None else {"node_major": node_major}
+
+            def step(m=model, o=optimizer, kw=kwargs) -> None:
+                pred = m(batch["human_in"], batch["keypoints_in"], None, batch["category"], **kw)
+                loss, _ = losses(pred, batch)
+                o.zero_grad(set_to_none=True)
+                loss.backward()
+                o.step()
+
+            with FlopCounterMode(display=False) as counter:
+                step()
+            flops = counter.get_total_flops()
+            p50, _ = _latency(step, args.steps)
+            steps = math.ceil(doc.get("train_windows", 0) / n)
+            rows.append({
+                "method": method.value, "layout": layout, "mflops_per_step": round(flops / 1e6, 1),
+                "step_ms_p50": round(p50, 2),
+                "flops_fraction_of_matmul": round(flops / (p50 / 1e3) / (peak_gflops * 1e9), 4),
+                "steps_per_epoch": steps, "epoch_s": round(steps * p50 / 1e3, 1),
+            })  # fmt: skip
+    doc = {
+        "matmul_gflops_fp32": round(peak_gflops, 1),
+        "threads": torch.get_num_threads(),
+        "batch_size": n,
+        "methods": rows,
+    }
+    lines = [
+        f"dense fp32 matmul: {peak_gflops:.1f} GFLOP/s ({torch.get_num_threads()} threads); "
+        f"one training step at batch {n} (forward, loss, backward, Adam), median of {args.steps}",
+        f"{'method':<14} {'layout':<15} {'MFLOP/step':>11} {'step ms':>8} {'of matmul':>10} "
+        f"{'epoch s':>8} {'(steps)':>8}",
+    ]
+    for r in rows:
+        lines.append(f"{r['method']:<14} {r['layout']:<15} {r['mflops_per_step']:>11,} {r['step_ms_p50']:>8} "
+                     f"{r['flops_fraction_of_matmul']:>10.1%} {r['epoch_s']:>8} {r['steps_per_epoch']:>8}")  # fmt: skip
+    emit(doc, as_json=args.json, text="\n".join(lines))
+    return 0
 
 
 def _latency(fn, repeats: int) -> tuple[float, float]:

@@ -20,7 +20,9 @@ the head see as many values as HOGCN's and a gain of HOGCN over it is the physic
 the category.
 
 Shape: inputs in the canonical frame (model.canonical), metres; the internal layout is
-(N, C, T, V). Outputs: human (N, 10, 21, 3), delta (N, 10, 6), moving_logit (N, 10).
+(N, C, T, V), node-major (N, V, T, C) for the graph convolutions in PyTorch (the same function,
+cheaper on a CPU, to differentiate most) and channels-first in the ONNX export. Outputs:
+human (N, 10, 21, 3), delta (N, 10, 6), moving_logit (N, 10).
 """
 
 from dataclasses import dataclass
@@ -129,6 +131,62 @@ class STGConv(nn.Module):
         y = y.view(-1, self.c_out, T, W)  # (N, C_out, T, W)
         return self.relu(self.temporal(y) + self.residual(x))
 
+    def forward_nodes(
+        self, x: torch.Tensor, self_weight: torch.Tensor, neighbours: torch.Tensor
+    ) -> torch.Tensor:
+        """The same function in node-major layout: x (N, V, T, C_in) → (N, W, T, C_out).
+
+        The 1×1 convolutions become matmuls over all positions at once, and the temporal
+        convolution runs on the tensor's channels-last memory: on a CPU its backward pass is
+        cheaper than in (N, C, T, V) (README, "The model"). The weights are the module's own."""
+        V, T, C = int(x.shape[1]), int(x.shape[2]), self.c_out
+        W = int(neighbours.shape[-1])
+        weight, bias = self.spatial.weight.flatten(1), self.spatial.bias
+        # Partition 0's block of the 1×1 convolution, (N, V, T, C), and partition 1's, (N, V, T·C).
+        own = nn.functional.linear(x, weight[:C], bias[:C])
+        others = nn.functional.linear(x, weight[C:], bias[C:]).reshape(-1, V, T * C)
+        scale = self_weight.view(-1, W, 1, 1)  # (1 or N, W, 1, 1)
+        y = own * scale + torch.matmul(neighbours.transpose(-1, -2), others).view(-1, W, T, C)
+        norm_in, _, conv, norm_out = self.temporal
+        y = torch.relu_(_batch_norm_last(norm_in, y))
+        # (N, W, T, C) is the channels-last memory of (N, C, W, T): a 1×k convolution over T.
+        y = nn.functional.conv2d(
+            y.permute(0, 3, 1, 2),
+            conv.weight.transpose(2, 3),
+            conv.bias,
+            padding=(0, conv.padding[0]),
+        ).permute(0, 2, 3, 1)
+        y = _batch_norm_last(norm_out, y)
+        if isinstance(self.residual, nn.Identity):
+            skip = x
+        else:
+            project, norm = self.residual
+            skip = _batch_norm_last(
+                norm, nn.functional.linear(x, project.weight.flatten(1), project.bias)
+            )
+        return torch.relu_(y + skip)
+
+
+def _batch_norm_last(norm: nn.BatchNorm2d, x: torch.Tensor) -> torch.Tensor:
+    """`norm` applied to a tensor whose channels are its last axis, with the module's own
+    statistics and their update (the same as `norm` on the channels-first tensor)."""
+    momentum = 0.0 if norm.momentum is None else norm.momentum
+    if norm.training and norm.track_running_stats:
+        norm.num_batches_tracked.add_(1)
+        if norm.momentum is None:  # a cumulative average, as nn.BatchNorm2d keeps it
+            momentum = 1.0 / float(norm.num_batches_tracked)
+    y = nn.functional.batch_norm(
+        x.reshape(-1, x.shape[-1]),
+        norm.running_mean,
+        norm.running_var,
+        norm.weight,
+        norm.bias,
+        norm.training or (norm.running_mean is None and norm.running_var is None),
+        momentum,
+        norm.eps,
+    )
+    return y.view(x.shape)
+
 
 def split_partitions(A: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """A (…, 2, V, V) → partition 0's diagonal (…, V) and partition 1 (…, V, V).
@@ -217,15 +275,31 @@ class HOGCN(nn.Module):
         keypoints: torch.Tensor,
         descriptor: torch.Tensor | None,
         category: torch.Tensor,
+        *,
+        node_major: bool | None = None,
     ) -> dict[str, torch.Tensor]:
         """human (N, 3, 10, 21), keypoints (N, 3, 10, 12), category (N,) → see module docstring.
 
         `descriptor` is accepted for the common interface; U comes from the model's own buffer by
-        category, so that training and serving cannot disagree on it."""
+        category, so that training and serving cannot disagree on it.
+
+        `node_major`: the layout of the graph convolutions, the same function either way
+        (tests/model/test_hogcn.py). By default PyTorch runs them node-major, (N, V, T, C),
+        which is cheaper on a CPU (the backward pass most), and the ONNX export channels-first,
+        (N, C, T, V), which ONNX Runtime runs faster (README, "The model")."""
+        if node_major is None:
+            node_major = not torch.onnx.is_in_onnx_export()
+        node_axis = 1 if node_major else 3
+
+        def block(conv: STGConv, x: torch.Tensor, graph) -> torch.Tensor:
+            return conv.forward_nodes(x, *graph) if node_major else conv(x, *graph)
+
         x = torch.cat([human, _velocity(human)], 1)  # (N, 6, T, 21)
+        if node_major:
+            x = x.permute(0, 3, 2, 1)
         graph_h = split_partitions(self.A_h)
-        for block in self.human_branch:
-            x = block(x, *graph_h)
+        for conv in self.human_branch:
+            x = block(conv, x, graph_h)
         v = self.config.variant
         if self.uses_object:
             hands = human[:, :, :, [LEFT_HAND, RIGHT_HAND]]  # (N, 3, T, 2)
@@ -236,13 +310,22 @@ class HOGCN(nn.Module):
             if self.context_in is not None:
                 o = o + self.context_in(self._context(category))[:, :, None, None]
             o = self.object_encoder(o)  # (N, C, T, 12)
-            x = torch.cat([x, o], -1)  # (N, C, T, 33)
+            if node_major:
+                o = o.permute(0, 3, 2, 1)
+            x = torch.cat([x, o], node_axis)  # (N, C, T, 33) or (N, 33, T, C)
             self_weight, neighbours = split_partitions(self.A_ho)  # (6, 33), (6, 33, 33)
             graph = self_weight[category], neighbours[category]  # per window
         else:
             graph = graph_h
-        for block in self.fusion:
-            x = block(x, *graph)  # (N, C_f, T, V)
+        for conv in self.fusion:
+            x = block(conv, x, graph)  # (N, C_f, T, V) or (N, V, T, C_f)
+        h = block(self.human_head, x, graph)
+        if node_major:  # back to (N, C, T, V), as views
+            x = x.permute(0, 3, 2, 1)
+            frames = self.to_frames
+            h = nn.functional.linear(h, frames.weight.flatten(1), frames.bias).permute(0, 3, 2, 1)
+        else:
+            h = self.to_frames(h)  # (N, 10, T, V)
 
         # ST fusion: what happens over time (pooled over nodes) and where (pooled over time).
         fused = self.st_fusion(torch.cat([x.mean(3).flatten(1), x.mean(2).flatten(1)], 1))  # (N, F)
@@ -261,7 +344,6 @@ class HOGCN(nn.Module):
             step = (centre[:, :, -1] - centre[:, :, -2])[:, None]  # (N, 1, 3), per window step
             delta = torch.cat([delta[..., :3] + self.steps[:, None] * step, delta[..., 3:]], -1)
 
-        h = self.to_frames(self.human_head(x, *graph))  # (N, 10, T, V)
         offsets = self.to_pose(h.flatten(2)).view(-1, T_OUT, V_HUMAN, 3)
         last = human[:, :, -1].transpose(1, 2)  # (N, 21, 3): poses are residuals on frame K
         return {

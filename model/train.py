@@ -78,6 +78,12 @@ def losses(
     return total, logs
 
 
+def adam(model: torch.nn.Module, lr: float) -> torch.optim.Adam:
+    """The paper's optimiser. Fused: one kernel for all parameters instead of about ten small
+    operations per tensor, 0.7 against 4.4 ms a step on 2 cores (README, "The model")."""
+    return torch.optim.Adam(model.parameters(), lr=lr, fused=True)
+
+
 def data_hash(directory: Path) -> str:
     """Hash of a dataset's manifest: the same for the same takes, wherever and whenever made."""
     return hashlib.sha256((Path(directory) / MANIFEST).read_bytes()).hexdigest()[:16]
@@ -203,7 +209,7 @@ def train(
         model_config = start_from["model_config"]
     model, cfg_dict = build(method, descriptors, model_config)
     model.to(device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    optimizer = adam(model, config.lr)
     meta = {
         "data_hash": data_hash(data_dir),
         "descriptor_hash": descriptors.hash,

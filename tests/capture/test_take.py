@@ -7,6 +7,7 @@ import pytest
 
 from capture import take as tk
 from capture.importers.paper import import_paper
+from capture.windows import load_windows
 
 
 @pytest.fixture(scope="module")
@@ -87,5 +88,11 @@ def test_manifest_lists_takes(real_take, tmp_path):
     tk.write_manifest(tmp_path)
     m = tk.read_manifest(tmp_path)
     assert m["takes"][0]["file"] == "a.npz" and m["takes"][0]["object"] == "table1"
+    # The windows cache that training leaves beside the takes is not a take: writing the
+    # manifest again (as `hogcn data synth` into the same folder does) still lists one.
+    load_windows(tmp_path)
+    assert [p.name for p in tmp_path.glob("*.npz")] != ["a.npz"]
+    tk.write_manifest(tmp_path)
+    assert [t["file"] for t in tk.read_manifest(tmp_path)["takes"]] == ["a.npz"]
     with pytest.raises(tk.TakeError, match=r"no manifest\.json"):
         tk.read_manifest(tmp_path / "nowhere")

@@ -1,11 +1,13 @@
 """HO-GCN: shapes, what each variant sees, invariance to the lab's frame, safe checkpoints, and
 training that learns."""
 
+import copy
 import pickle
 
 import numpy as np
 import pytest
 import torch
+from torch import nn
 
 from capture.geometry import axis_angle_to_matrix
 from capture.objects import Category
@@ -62,6 +64,37 @@ def test_graph_convolution_is_the_einsum_over_both_partitions():
         with torch.no_grad():
             got = block(x, *split_partitions(A))
         assert torch.allclose(got, expected, atol=1e-5), (got - expected).abs().max()
+
+
+@pytest.mark.parametrize("variant", list(Variant))
+def test_both_layouts_compute_the_same_function(U, variant):
+    """Node-major (training's default) and channels-first (evaluation's and export's) layouts:
+    the same outputs, the same gradients and the same batch-norm statistics, in training mode
+    (batch statistics) and in evaluation mode (running ones). In float64, so that only a
+    different function could differ by more than rounding."""
+    torch.manual_seed(3)
+    first = HOGCN(HOGCNConfig(variant=variant, dropout=0.0), U).double().train()
+    second = copy.deepcopy(first)
+    h, k = (x.double() for x in _inputs(6, seed=2)[:2])
+    c = torch.tensor([0, 1, 2, 3, 4, 5])
+    outs = []
+    for model, node_major in ((first, True), (second, False)):
+        out = model(h, k, None, c, node_major=node_major)
+        sum((v**2).sum() for v in out.values()).backward()
+        outs.append(out)
+    for key in outs[0]:
+        assert torch.allclose(outs[0][key], outs[1][key], atol=1e-10), key
+    for (name, a), b in zip(first.named_parameters(), second.parameters(), strict=True):
+        assert a.grad is not None and torch.allclose(a.grad, b.grad, atol=1e-9), name
+    for (name, a), b in zip(first.named_buffers(), second.buffers(), strict=True):
+        assert torch.allclose(a.double(), b.double(), atol=1e-10), name
+    moved = [m.num_batches_tracked.item() for m in first.modules() if isinstance(m, nn.BatchNorm2d)]
+    assert moved and set(moved) == {1}  # every norm saw the batch once, in both layouts
+    first.eval()
+    with torch.no_grad():
+        a, b = first(h, k, None, c, node_major=True), first(h, k, None, c, node_major=False)
+    for key in a:
+        assert torch.allclose(a[key], b[key], atol=1e-10), key
 
 
 def test_what_each_variant_sees(U):

@@ -1,0 +1,50 @@
+"""`hogcn bench model` and `hogcn bench train` as a user runs them: a table of every bundled
+learned method, and the same numbers as one JSON document."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+from model.predictor import CHECKPOINTS
+
+LEARNED = {"hogcn", "hogcn-nodesc", "basegcn", "hogcn-onehot", "cte", "cahmp"}
+
+
+def hogcn(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hogcn", *args], capture_output=True, text=True,
+                          timeout=300)  # fmt: skip
+
+
+def test_bench_model_reports_every_learned_method():
+    r = hogcn("bench", "model", "--repeats", "5", "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["matmul_gflops_fp32"] > 0
+    assert {row["method"] for row in doc["methods"]} == LEARNED
+    for row in doc["methods"]:
+        assert row["p50_ms_b1"] > 0 and row["windows_per_s_b256"] > 0, row
+        assert row["added_mpjpe_h_mm"] < 1.0, row  # the fast path's added error: under 1 mm
+
+
+def test_bench_train_times_both_layouts_of_the_same_work(tmp_path):
+    r = hogcn("bench", "train", "--steps", "2", "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["batch_size"] == 32
+    rows = {(row["method"], row["layout"]): row for row in doc["methods"]}
+    assert {m for m, _ in rows} == LEARNED
+    for method in ("hogcn", "hogcn-nodesc", "basegcn", "hogcn-onehot"):
+        node, first = rows[method, "node-major"], rows[method, "channels-first"]
+        # The same function, so the same multiply-adds in either layout.
+        assert abs(node["mflops_per_step"] / first["mflops_per_step"] - 1) < 0.01, method
+        assert node["steps_per_epoch"] > 100 and node["epoch_s"] > 0
+    # The table, on a folder of two checkpoints (the fastest of each kind).
+    for name in ("basegcn.pt", "cte.pt"):
+        shutil.copy(CHECKPOINTS / name, tmp_path / name)
+    text = hogcn("bench", "train", "--steps", "1", "--checkpoints", str(tmp_path))
+    assert text.returncode == 0, text.stderr
+    lines = text.stdout.splitlines()
+    assert [line.split()[:2] for line in lines[2:]] == [
+        ["basegcn", "node-major"], ["basegcn", "channels-first"], ["cte", "-"]
+    ]  # fmt: skip
