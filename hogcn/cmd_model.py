@@ -157,13 +157,25 @@ def probe(args: argparse.Namespace) -> int:
     from hogcn.cli import UsageError, emit
     from hogcn.cmd_data import _default_real
     from model import Predictor
-    from model.probe import neighbours, neighbours_table, table, transplant, transplant_table
+    from model.probe import (
+        check_features,
+        neighbours,
+        neighbours_table,
+        table,
+        transplant,
+        transplant_table,
+    )
     from model.probe import probe as run
 
     files = args.real if args.real is not None else _default_real()
     if not files:
         raise UsageError("no released take given (--real) or found in shared/data/real")
     predictor = Predictor.load(args.method, checkpoint=args.checkpoint)
+    if args.neighbours is not None:  # before any work, not after the plain probe
+        try:
+            check_features(predictor)
+        except ValueError as e:
+            raise UsageError(f"--neighbours: {e}") from None
     synthetic = load_windows(args.transplant) if args.transplant is not None else None
     nearest = load_windows(args.neighbours) if args.neighbours is not None else None
     doc, texts = {"method": predictor.method.value, "takes": {}}, []

@@ -222,6 +222,15 @@ TREND_S = 0.3  # the object's speed change over this long before frame K
 TREND_MPS = 0.05  # … beyond this is speeding up or slowing down
 
 
+def check_features(predictor) -> None:
+    """Refuse, naming the method, a predictor whose features `features` cannot read."""
+    if predictor.model is None or not hasattr(predictor.model, "object_head"):
+        raise ValueError(
+            f"method {predictor.method.value!r} has no object head to read features from; "
+            "neighbours work for hogcn, hogcn-nodesc, hogcn-onehot and basegcn"
+        )
+
+
 def features(predictor, human: np.ndarray, keypoints: np.ndarray, objects) -> np.ndarray:
     """What an HO-GCN variant's object head reads for each window: the ST-fusion features and
     the weighted descriptor (or keypoints), concatenated: (N, F). Observed frames, world frame."""
@@ -229,12 +238,8 @@ def features(predictor, human: np.ndarray, keypoints: np.ndarray, objects) -> np
 
     from model.prepare import category_indices, observed_inputs
 
+    check_features(predictor)
     model = predictor.model
-    if model is None or not hasattr(model, "object_head"):
-        raise ValueError(
-            f"method {predictor.method.value!r} has no object head to read features from; "
-            "neighbours work for hogcn, hogcn-nodesc, hogcn-onehot and basegcn"
-        )
     h, k, _ = observed_inputs(human[:, :OBSERVED], keypoints[:, :OBSERVED])
     category = torch.from_numpy(category_indices(objects))
     out: list[torch.Tensor] = []

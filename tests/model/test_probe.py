@@ -193,3 +193,13 @@ def test_the_command_prints_neighbours(table_push_dir):
     assert out.returncode == 0, out.stderr
     (take,) = json.loads(out.stdout)["takes"].values()
     assert len(take["neighbours"]["windows"]) == 18
+
+
+def test_the_command_refuses_neighbours_of_a_method_without_features(tmp_path):
+    # Refused before any work: the folder is not even read.
+    out = subprocess.run(
+        [sys.executable, "-m", "hogcn", "probe", "--method", "cte", "--neighbours", str(tmp_path)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 2 and "--neighbours" in out.stderr and "'cte'" in out.stderr
+    assert "Traceback" not in out.stderr and out.stdout == ""

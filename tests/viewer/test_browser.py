@@ -83,7 +83,13 @@ def test_live_page_connects_and_draws_a_stream(tmp_path):
             if done and int(done[1]) > 15:
                 break
             time.sleep(0.5)
-        counts = shot(f"http://127.0.0.1:{viewer_port}", tmp_path / "live.png", 8.0)
+        # A drawn live page shows each colour on about 250-2,000 pixels of the box. On a loaded
+        # machine a screenshot can catch the page before the scene has arrived (about 100 of
+        # each, none purple): up to three screenshots, each 8 s after its own page load.
+        for attempt in range(3):
+            counts = shot(f"http://127.0.0.1:{viewer_port}", tmp_path / f"live{attempt}.png", 8.0)
+            if all(counts.get(hue, 0) > 50 for hue in ("purple", "red", "blue", "green")):
+                break
         for hue in ("purple", "red", "blue", "green"):
             assert counts.get(hue, 0) > 50, counts
         with urllib.request.urlopen(f"{s.http}/health/ready") as r:
