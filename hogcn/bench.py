@@ -111,7 +111,8 @@ def register_train(bsub) -> None:
 def bench_train(args: argparse.Namespace) -> int:
     """One optimiser step (forward, the loss of Eq. 1, backward, Adam) at the training batch
     size, on each bundled checkpoint's architecture, and for the HO-GCN variants in both layouts
-    of their graph convolutions; the epoch it implies on the checkpoint's training set."""
+    of their graph convolutions; and the epoch it implies on the checkpoint's data: its training
+    windows in steps, and its validation windows in batches as `model.train` evaluates them."""
     import math
     from pathlib import Path
 
@@ -123,12 +124,14 @@ def bench_train(args: argparse.Namespace) -> int:
     from model.methods import Method, build
     from model.predictor import CHECKPOINTS
     from model.runtime import probe_inputs
-    from model.train import TrainConfig, adam, load_checkpoint, losses
+    from model.train import VAL_BATCH, TrainConfig, adam, load_checkpoint, losses
 
     folder = Path(args.checkpoints) if args.checkpoints else CHECKPOINTS
     n = TrainConfig().batch_size
     a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
     peak_gflops = 2 * 1024**3 / (min(_latency(lambda: a @ b, 10)) / 1e3) / 1e9
+    vh, vk, vc = probe_inputs(VAL_BATCH)
+    val = {"human_in": vh, "keypoints_in": vk, "category": vc}
     human, keypoints, category = probe_inputs(n)
     batch = {
         "human_in": human, "keypoints_in": keypoints, "category": category,
@@ -166,12 +169,23 @@ def bench_train(args: argparse.Namespace) -> int:
                 step()
             flops = counter.get_total_flops()
             p50, _ = _latency(step, args.steps)
+
+            def validate(m=model, kw=kwargs) -> None:  # one batch of model.train.evaluate_loss
+                with torch.inference_mode():
+                    m(val["human_in"], val["keypoints_in"], None, val["category"], **kw)
+
+            model.eval()
+            val_p50, _ = _latency(validate, max(3, args.steps // 4))
             steps = math.ceil(doc.get("train_windows", 0) / n)
+            val_batches = math.ceil(doc.get("val_windows", 0) / VAL_BATCH)
+            val_s = val_batches * val_p50 / 1e3
             rows.append({
                 "method": method.value, "layout": layout, "mflops_per_step": round(flops / 1e6, 1),
                 "step_ms_p50": round(p50, 2),
                 "flops_fraction_of_matmul": round(flops / (p50 / 1e3) / (peak_gflops * 1e9), 4),
-                "steps_per_epoch": steps, "epoch_s": round(steps * p50 / 1e3, 1),
+                "steps_per_epoch": steps, "val_ms_p50": round(val_p50, 1),
+                "val_batches": val_batches, "val_s": round(val_s, 1),
+                "epoch_s": round(steps * p50 / 1e3 + val_s, 1),
             })  # fmt: skip
     doc = {
         "matmul_gflops_fp32": round(peak_gflops, 1),
@@ -181,13 +195,15 @@ def bench_train(args: argparse.Namespace) -> int:
     }
     lines = [
         f"dense fp32 matmul: {peak_gflops:.1f} GFLOP/s ({torch.get_num_threads()} threads); "
-        f"one training step at batch {n} (forward, loss, backward, Adam), median of {args.steps}",
+        f"one training step at batch {n} (forward, loss, backward, Adam), median of {args.steps}; "
+        f"validation in batches of {VAL_BATCH}; an epoch is both",
         f"{'method':<14} {'layout':<15} {'MFLOP/step':>11} {'step ms':>8} {'of matmul':>10} "
-        f"{'epoch s':>8} {'(steps)':>8}",
+        f"{'(steps)':>8} {'val s':>6} {'epoch s':>8}",
     ]
     for r in rows:
         lines.append(f"{r['method']:<14} {r['layout']:<15} {r['mflops_per_step']:>11,} {r['step_ms_p50']:>8} "
-                     f"{r['flops_fraction_of_matmul']:>10.1%} {r['epoch_s']:>8} {r['steps_per_epoch']:>8}")  # fmt: skip
+                     f"{r['flops_fraction_of_matmul']:>10.1%} {r['steps_per_epoch']:>8} {r['val_s']:>6} "
+                     f"{r['epoch_s']:>8}")  # fmt: skip
     emit(doc, as_json=args.json, text="\n".join(lines))
     return 0
 

@@ -26,6 +26,7 @@ from model.prepare import Prepared, prepare
 
 LAMBDA_1, LAMBDA_2 = 1.0, 0.5
 CHECKPOINT_VERSION = 1
+VAL_BATCH = 256  # validation's batch size: no gradients to keep, so larger than training's
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,7 @@ def _device(name: str) -> torch.device:
 
 
 @torch.inference_mode()
-def evaluate_loss(model, data: Prepared, device, batch_size: int = 256) -> dict[str, float]:
+def evaluate_loss(model, data: Prepared, device, batch_size: int = VAL_BATCH) -> dict[str, float]:
     model.eval()
     sums: dict[str, float] = {}
     for start in range(0, len(data), batch_size):

@@ -38,7 +38,12 @@ def test_bench_train_times_both_layouts_of_the_same_work(tmp_path):
         node, first = rows[method, "node-major"], rows[method, "channels-first"]
         # The same function, so the same multiply-adds in either layout.
         assert abs(node["mflops_per_step"] / first["mflops_per_step"] - 1) < 0.01, method
-        assert node["steps_per_epoch"] > 100 and node["epoch_s"] > 0
+        assert node["steps_per_epoch"] > 100 and node["val_batches"] > 10
+        # An epoch is its training steps and its validation pass.
+        steps_s = node["steps_per_epoch"] * node["step_ms_p50"] / 1e3
+        # (each figure rounded on its own: to 0.1 s, and the step to 0.01 ms)
+        assert abs(node["epoch_s"] - (steps_s + node["val_s"])) < 0.1, node
+        assert abs(node["val_s"] - node["val_batches"] * node["val_ms_p50"] / 1e3) < 0.1, node
     # The table, on a folder of two checkpoints (the fastest of each kind).
     for name in ("basegcn.pt", "cte.pt"):
         shutil.copy(CHECKPOINTS / name, tmp_path / name)
