@@ -130,8 +130,7 @@ def bench_train(args: argparse.Namespace) -> int:
     n = TrainConfig().batch_size
     a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
     peak_gflops = 2 * 1024**3 / (min(_latency(lambda: a @ b, 10)) / 1e3) / 1e9
-    vh, vk, vc = probe_inputs(VAL_BATCH)
-    val = {"human_in": vh, "keypoints_in": vk, "category": vc}
+    val_human, val_keypoints, val_category = probe_inputs(VAL_BATCH)
     human, keypoints, category = probe_inputs(n)
     batch = {
         "human_in": human, "keypoints_in": keypoints, "category": category,
@@ -170,9 +169,9 @@ def bench_train(args: argparse.Namespace) -> int:
             flops = counter.get_total_flops()
             p50, _ = _latency(step, args.steps)
 
-            def validate(m=model, kw=kwargs) -> None:  # one batch of model.train.evaluate_loss
+            def validate(m=model, kw=kwargs) -> None:  # the model call of one evaluate_loss batch
                 with torch.inference_mode():
-                    m(val["human_in"], val["keypoints_in"], None, val["category"], **kw)
+                    m(val_human, val_keypoints, None, val_category, **kw)
 
             model.eval()
             val_p50, _ = _latency(validate, max(3, args.steps // 4))
@@ -184,7 +183,7 @@ def bench_train(args: argparse.Namespace) -> int:
                 "step_ms_p50": round(p50, 2),
                 "flops_fraction_of_matmul": round(flops / (p50 / 1e3) / (peak_gflops * 1e9), 4),
                 "steps_per_epoch": steps, "val_ms_p50": round(val_p50, 1),
-                "val_batches": val_batches, "val_s": round(val_s, 1),
+                "val_batches": val_batches, "val_s": round(val_s, 2),
                 "epoch_s": round(steps * p50 / 1e3 + val_s, 1),
             })  # fmt: skip
     doc = {
@@ -202,7 +201,7 @@ def bench_train(args: argparse.Namespace) -> int:
     ]
     for r in rows:
         lines.append(f"{r['method']:<14} {r['layout']:<15} {r['mflops_per_step']:>11,} {r['step_ms_p50']:>8} "
-                     f"{r['flops_fraction_of_matmul']:>10.1%} {r['steps_per_epoch']:>8} {r['val_s']:>6} "
+                     f"{r['flops_fraction_of_matmul']:>10.1%} {r['steps_per_epoch']:>8} {r['val_s']:>6.1f} "
                      f"{r['epoch_s']:>8}")  # fmt: skip
     emit(doc, as_json=args.json, text="\n".join(lines))
     return 0

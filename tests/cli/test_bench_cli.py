@@ -41,7 +41,8 @@ def test_bench_train_times_both_layouts_of_the_same_work(tmp_path):
         assert node["steps_per_epoch"] > 100 and node["val_batches"] > 10
         # An epoch is its training steps and its validation pass.
         steps_s = node["steps_per_epoch"] * node["step_ms_p50"] / 1e3
-        # (each figure rounded on its own: to 0.1 s, and the step to 0.01 ms)
+        # (each figure rounded on its own: the epoch to 0.1 s, validation to 0.01 s, the step
+        # to 0.01 ms)
         assert abs(node["epoch_s"] - (steps_s + node["val_s"])) < 0.1, node
         assert abs(node["val_s"] - node["val_batches"] * node["val_ms_p50"] / 1e3) < 0.1, node
     # The table, on a folder of two checkpoints (the fastest of each kind).
