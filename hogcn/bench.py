@@ -112,10 +112,12 @@ def bench_train(args: argparse.Namespace) -> int:
     """One optimiser step (forward, the loss of Eq. 1, backward, Adam) at the training batch
     size, on each bundled checkpoint's architecture, and for the HO-GCN variants in both layouts
     of their graph convolutions; and the epoch it implies on the checkpoint's data: its training
-    windows in steps, and its validation windows in batches as `model.train` evaluates them."""
+    windows in steps, and its validation pass as `model.train` runs it (an export of the
+    weights to ONNX Runtime, then its validation windows in batches; the same for both layouts)."""
     import math
     from pathlib import Path
 
+    import numpy as np
     import torch
     from torch.utils.flop_counter import FlopCounterMode
 
@@ -124,7 +126,14 @@ def bench_train(args: argparse.Namespace) -> int:
     from model.methods import Method, build
     from model.predictor import CHECKPOINTS
     from model.runtime import probe_inputs
-    from model.train import VAL_BATCH, TrainConfig, adam, load_checkpoint, losses
+    from model.train import (
+        VAL_BATCH,
+        TrainConfig,
+        adam,
+        load_checkpoint,
+        losses,
+        validation_runner,
+    )
 
     folder = Path(args.checkpoints) if args.checkpoints else CHECKPOINTS
     n = TrainConfig().batch_size
@@ -150,6 +159,21 @@ def bench_train(args: argparse.Namespace) -> int:
             descriptors = cache.load()
         doc = load_checkpoint(path)
         model, _ = build(method, descriptors, doc["model_config"])
+        # The validation pass: its runner made anew each epoch (an export, where it runs in ONNX
+        # Runtime), then its batches.
+        setups = []
+        for _ in range(3):
+            start = time.perf_counter()
+            validation_runner(model, "cpu").close()
+            setups.append(time.perf_counter() - start)
+        run = validation_runner(model, "cpu")
+        val_p50, _ = _latency(
+            lambda r=run: r(val_human, val_keypoints, val_category), max(3, args.steps // 4)
+        )
+        run.close()
+        val_setup_ms = float(np.median(setups) * 1e3)
+        val_batches = math.ceil(doc.get("val_windows", 0) / VAL_BATCH)
+        val_s = (val_setup_ms + val_batches * val_p50) / 1e3
         two = isinstance(model, HOGCN)
         layouts = {"node-major": True, "channels-first": False} if two else {"-": None}
         for layout, node_major in layouts.items():
@@ -168,21 +192,13 @@ def bench_train(args: argparse.Namespace) -> int:
                 step()
             flops = counter.get_total_flops()
             p50, _ = _latency(step, args.steps)
-
-            def validate(m=model, kw=kwargs) -> None:  # the model call of one evaluate_loss batch
-                with torch.inference_mode():
-                    m(val_human, val_keypoints, None, val_category, **kw)
-
-            model.eval()
-            val_p50, _ = _latency(validate, max(3, args.steps // 4))
             steps = math.ceil(doc.get("train_windows", 0) / n)
-            val_batches = math.ceil(doc.get("val_windows", 0) / VAL_BATCH)
-            val_s = val_batches * val_p50 / 1e3
             rows.append({
                 "method": method.value, "layout": layout, "mflops_per_step": round(flops / 1e6, 1),
                 "step_ms_p50": round(p50, 2),
                 "flops_fraction_of_matmul": round(flops / (p50 / 1e3) / (peak_gflops * 1e9), 4),
-                "steps_per_epoch": steps, "val_ms_p50": round(val_p50, 1),
+                "steps_per_epoch": steps, "val_backend": run.backend.value,
+                "val_setup_ms": round(val_setup_ms, 1), "val_ms_p50": round(val_p50, 1),
                 "val_batches": val_batches, "val_s": round(val_s, 2),
                 "epoch_s": round(steps * p50 / 1e3 + val_s, 1),
             })  # fmt: skip
@@ -195,7 +211,8 @@ def bench_train(args: argparse.Namespace) -> int:
     lines = [
         f"dense fp32 matmul: {peak_gflops:.1f} GFLOP/s ({torch.get_num_threads()} threads); "
         f"one training step at batch {n} (forward, loss, backward, Adam), median of {args.steps}; "
-        f"validation in batches of {VAL_BATCH}; an epoch is both",
+        f"validation as training runs it ({_validation_words(rows)}, then batches of {VAL_BATCH}); "
+        "an epoch is both",
         f"{'method':<14} {'layout':<15} {'MFLOP/step':>11} {'step ms':>8} {'of matmul':>10} "
         f"{'(steps)':>8} {'val s':>6} {'epoch s':>8}",
     ]
@@ -205,6 +222,13 @@ def bench_train(args: argparse.Namespace) -> int:
                      f"{r['epoch_s']:>8}")  # fmt: skip
     emit(doc, as_json=args.json, text="\n".join(lines))
     return 0
+
+
+def _validation_words(rows: list[dict]) -> str:
+    backends = {r["val_backend"] for r in rows}
+    if backends == {"onnx"}:
+        return "an export of the weights to ONNX Runtime"
+    return "eager PyTorch" if backends == {"torch"} else "ONNX Runtime or eager PyTorch"
 
 
 def _latency(fn, repeats: int) -> tuple[float, float]:

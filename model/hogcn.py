@@ -148,7 +148,9 @@ class STGConv(nn.Module):
         scale = self_weight.view(-1, W, 1, 1)  # (1 or N, W, 1, 1)
         y = own * scale + torch.matmul(neighbours.transpose(-1, -2), others).view(-1, W, T, C)
         norm_in, _, conv, norm_out = self.temporal
-        y = torch.relu_(_batch_norm_last(norm_in, y))
+        # Not in place: the normalised tensor is a view, and an in-place op on a view costs
+        # autograd a copy of the whole gradient in the backward pass (CopySlices).
+        y = torch.relu(_batch_norm_last(norm_in, y))
         # (N, W, T, C) is the channels-last memory of (N, C, W, T): a 1×k convolution over T.
         y = nn.functional.conv2d(
             y.permute(0, 3, 1, 2),

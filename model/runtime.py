@@ -58,6 +58,9 @@ class TorchRunner:
     def __call__(self, human, keypoints, category) -> dict[str, torch.Tensor]:
         return self.model(human, keypoints, None, category)
 
+    def close(self) -> None:
+        pass
+
 
 class OnnxRunner:
     backend = Backend.ONNX
@@ -114,6 +117,11 @@ class OnnxRunner:
             parts = (self.pool.map if self.pool else map)(partial(self.single.run, None), chunks)
             out = [np.concatenate(p) for p in zip(*parts, strict=True)]
         return {k: torch.from_numpy(v) for k, v in zip(OUTPUTS, out, strict=True)}
+
+    def close(self) -> None:
+        """Stops the side-by-side pool; the sessions go with the runner."""
+        if self.pool is not None:
+            self.pool.shutdown()
 
     @staticmethod
     def _session(ort, graph: bytes, threads: int):

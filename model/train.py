@@ -21,8 +21,10 @@ import torch
 from capture.windows import MANIFEST, Split, SplitMode, load_windows, split_windows
 from descriptors import cache
 from model.geometry import apply_delta
+from model.hogcn import HOGCN
 from model.methods import Method, build
 from model.prepare import Prepared, prepare
+from model.runtime import Backend, OnnxRunner, TorchRunner, resolve
 
 LAMBDA_1, LAMBDA_2 = 1.0, 0.5
 CHECKPOINT_VERSION = 1
@@ -98,17 +100,45 @@ def _device(name: str) -> torch.device:
     return torch.device(name)
 
 
+def validation_runner(model, device, backend: Backend | str = Backend.AUTO):
+    """What runs the validation pass. For the graph networks on a CPU, the path
+    `Predictor.load()` serves: ONNX Runtime on an export of the current weights (0.3 s, checked
+    against eager), whose pass over the default dataset's validation windows takes about 0.6
+    against eager's 1.9 s (README, "The model"). Eager PyTorch on a GPU, for C-TE (its eager
+    pass takes less than an export) and CAHMP (whose export runs batches of 256 slower than
+    eager), and where the export is unavailable or fails its check (said, and training goes
+    on)."""
+    on_cpu = torch.device(device).type == "cpu"
+    if on_cpu and isinstance(model, HOGCN) and resolve(backend) is Backend.ONNX:
+        try:
+            return OnnxRunner(model)
+        except RuntimeError as e:  # the export's probe check: eager is always right
+            print(f"validation in eager PyTorch: {e}", flush=True)
+    return TorchRunner(model)
+
+
 @torch.inference_mode()
-def evaluate_loss(model, data: Prepared, device, batch_size: int = VAL_BATCH) -> dict[str, float]:
-    model.eval()
+def evaluate_loss(
+    model,
+    data: Prepared,
+    device,
+    batch_size: int = VAL_BATCH,
+    backend: Backend | str = Backend.AUTO,
+) -> dict[str, float]:
+    run = validation_runner(model, device, backend)
     sums: dict[str, float] = {}
-    for start in range(0, len(data), batch_size):
-        batch = {k: v.to(device) for k, v in data.batch(slice(start, start + batch_size)).items()}
-        pred = model(batch["human_in"], batch["keypoints_in"], None, batch["category"])
-        _, logs = losses(pred, batch)
-        n = len(batch["category"])
-        for k, v in logs.items():
-            sums[k] = sums.get(k, 0.0) + v * n
+    try:
+        for start in range(0, len(data), batch_size):
+            batch = data.batch(slice(start, start + batch_size))
+            if isinstance(run, TorchRunner):
+                batch = {k: v.to(device) for k, v in batch.items()}
+            pred = run(batch["human_in"], batch["keypoints_in"], batch["category"])
+            _, logs = losses(pred, batch)
+            n = len(batch["category"])
+            for k, v in logs.items():
+                sums[k] = sums.get(k, 0.0) + v * n
+    finally:
+        run.close()
     return {k: v / len(data) for k, v in sums.items()}
 
 

@@ -44,7 +44,13 @@ def test_bench_train_times_both_layouts_of_the_same_work(tmp_path):
         # (each figure rounded on its own: the epoch to 0.1 s, validation to 0.01 s, the step
         # to 0.01 ms)
         assert abs(node["epoch_s"] - (steps_s + node["val_s"])) < 0.1, node
-        assert abs(node["val_s"] - node["val_batches"] * node["val_ms_p50"] / 1e3) < 0.1, node
+        val_s = (node["val_setup_ms"] + node["val_batches"] * node["val_ms_p50"]) / 1e3
+        assert abs(node["val_s"] - val_s) < 0.1, node
+        # Validation runs as training runs it, on the path Predictor.load() serves, the same
+        # for both layouts of the step.
+        assert node["val_backend"] == "onnx" and node["val_setup_ms"] > 0, node
+        assert first["val_s"] == node["val_s"], method
+    assert {rows[m, "-"]["val_backend"] for m in ("cte", "cahmp")} == {"torch"}
     # The table, on a folder of two checkpoints (the fastest of each kind).
     for name in ("basegcn.pt", "cte.pt"):
         shutil.copy(CHECKPOINTS / name, tmp_path / name)

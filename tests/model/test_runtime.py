@@ -61,3 +61,51 @@ def test_a_wrong_export_fails_at_load(monkeypatch):
 def test_probe_inputs_cover_every_category():
     _, _, category = probe_inputs(6)
     assert sorted(category.tolist()) == list(range(6))
+
+
+def _validation_set(n: int):
+    """Probe inputs with futures that keep still: a Prepared as `model.train` validates on."""
+    import torch
+
+    from model.prepare import Prepared
+
+    human, keypoints, category = probe_inputs(n)
+    still = {"human": human[:, :, -1:].permute(0, 2, 3, 1).expand(n, 10, 21, 3).contiguous(),
+             "keypoints": keypoints[:, :, -1:].permute(0, 2, 3, 1).expand(n, 10, 12, 3).contiguous()}  # fmt: skip
+    return Prepared(
+        human_in=human,
+        keypoints_in=keypoints,
+        human_out=still["human"],
+        keypoints_out=still["keypoints"],
+        delta=torch.zeros(n, 10, 6),
+        moving=(torch.arange(n * 10).view(n, 10) % 3 == 0).float(),
+        category=category,
+        frame=None,
+    )
+
+
+def test_validation_runs_on_the_serving_path_with_eagers_losses(monkeypatch, capsys):
+    """Training validates a graph network in ONNX Runtime, on an export of its weights as they
+    are: the losses are eager's within rounding; CAHMP validates eagerly; a failed export check
+    falls back to eager, said, rather than stopping a run."""
+    import torch
+
+    from model.train import evaluate_loss, validation_runner
+
+    data = _validation_set(300)  # a batch of 256 and a remainder
+    cpu = torch.device("cpu")
+    for method in ("hogcn", "hogcn-nodesc"):
+        model = Predictor.load(method, backend="torch").model
+        assert validation_runner(model, cpu).backend == "onnx"
+        fast, eager = (evaluate_loss(model, data, cpu, backend=b) for b in ("onnx", "torch"))
+        assert fast.keys() == eager.keys() and eager["loss"] > 0
+        for k in eager:
+            assert abs(fast[k] - eager[k]) <= 1e-6 * max(1.0, abs(eager[k])), (method, k)
+    assert validation_runner(Predictor.load("cahmp", backend="torch").model, cpu).backend == "torch"
+
+    model = Predictor.load(backend="torch").model
+    monkeypatch.setattr(
+        OnnxRunner, "_check_against", lambda self, ref: (_ for _ in ()).throw(RuntimeError("off"))
+    )
+    assert validation_runner(model, cpu).backend == "torch"
+    assert "validation in eager PyTorch: off" in capsys.readouterr().out
