@@ -103,11 +103,11 @@ def _device(name: str) -> torch.device:
 def validation_runner(model, device, backend: Backend | str = Backend.AUTO):
     """What runs the validation pass. For the graph networks on a CPU, the path
     `Predictor.load()` serves: ONNX Runtime on an export of the current weights (0.3 s, checked
-    against eager), whose pass over the default dataset's validation windows takes about 0.6
-    against eager's 1.9 s (README, "The model"). Eager PyTorch on a GPU, for C-TE (its eager
-    pass takes less than an export) and CAHMP (whose export runs batches of 256 slower than
-    eager), and where the export is unavailable or fails its check (said, and training goes
-    on)."""
+    against eager), whose pass over the default dataset's validation windows takes about 1.1 s
+    with the export, against eager's 1.9 s (README, "The model"). Eager PyTorch on a GPU, for
+    C-TE (its eager pass takes less than an export) and CAHMP (whose export runs batches of 256
+    slower than eager), and where the export is unavailable or fails its check (said, and
+    training goes on)."""
     on_cpu = torch.device(device).type == "cpu"
     if on_cpu and isinstance(model, HOGCN) and resolve(backend) is Backend.ONNX:
         try:
