@@ -38,6 +38,10 @@ def register(sub) -> None:
         help="at the first early stop, go back to the best epoch and go on at F × the learning "
         "rate (default 0: stop)",
     )  # fmt: skip
+    t.add_argument(
+        "--human-noise", type=float, default=0.0, metavar="M",
+        help="Gaussian noise (m) added to each observed joint in training batches (default 0)",
+    )  # fmt: skip
     t.add_argument("--max-minutes", type=float, default=60.0)
     t.add_argument("--json", action="store_true", help="print one JSON document")
     t.set_defaults(run=train)
@@ -95,7 +99,7 @@ def train(args: argparse.Namespace) -> int:
 
     config = TrainConfig(seed=args.seed, device=args.device, max_epochs=args.max_epochs, patience=args.patience,
                          max_minutes=args.max_minutes, lr=args.lr, split=args.split,
-                         lr_drop=args.lr_drop)  # fmt: skip
+                         lr_drop=args.lr_drop, human_noise=args.human_noise)  # fmt: skip
     result = run(
         parse_method(args.model),
         args.data,

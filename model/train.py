@@ -40,6 +40,11 @@ class TrainConfig:
     # 0: stop then. Else the first time, go back to the best weights, multiply the learning
     # rate by this and go on until `patience` epochs without a better one again.
     lr_drop: float = 0.0
+    # Standard deviation (m) of Gaussian noise added to every observed joint in every frame of
+    # a training batch (not validation): 0 leaves the inputs as they are. Not the paper's; a
+    # test of whether the object head leans on fine cues of the synthetic people (README,
+    # "Results").
+    human_noise: float = 0.0
     max_minutes: float = 60.0
     seed: int = 0
     device: str = "auto"
@@ -52,6 +57,10 @@ class TrainConfig:
         if self.batch_size < 1 or self.max_epochs < 1 or self.patience < 1:
             raise ValueError(
                 f"TrainConfig batch_size, max_epochs and patience must be positive: {self!r}"
+            )
+        if not 0 <= self.human_noise < 1:
+            raise ValueError(
+                f"TrainConfig.human_noise must be in [0, 1) metres, got {self.human_noise!r}"
             )
         if not 0 <= self.lr_drop < 1:
             raise ValueError(f"TrainConfig.lr_drop must be in [0, 1), got {self.lr_drop!r}")
@@ -301,6 +310,9 @@ def train(
         for b in bar:
             idx = torch.from_numpy(order[b * config.batch_size : (b + 1) * config.batch_size])
             batch = {k: v.to(device) for k, v in train_set.batch(idx).items()}
+            if config.human_noise:
+                noisy = batch["human_in"] + config.human_noise * torch.randn_like(batch["human_in"])
+                batch = batch | {"human_in": noisy}
             pred = model(batch["human_in"], batch["keypoints_in"], None, batch["category"])
             loss, logs = losses(pred, batch)
             optimizer.zero_grad(set_to_none=True)

@@ -347,3 +347,37 @@ def test_lr_drop_goes_back_to_the_best_epoch_once_then_stops(tmp_path, monkeypat
     assert dropped["stopped"] == "early_stopping" and dropped["lr"] == pytest.approx(3e-4)
     with pytest.raises(ValueError, match=r"lr_drop must be in \[0, 1\), got 1.5"):
         TrainConfig(lr_drop=1.5)
+
+
+def test_human_noise_perturbs_the_training_inputs_alone(tmp_path, monkeypatch):
+    """`human_noise`: the observed joints of each training batch get Gaussian noise of that
+    standard deviation; the targets and the validation pass see the clean windows. Two runs of
+    one seed draw the same batches, so their difference is the noise."""
+    import model.train as train_module
+    from capture.synth.synthesize import synthesize_dataset
+
+    data = synthesize_dataset(tmp_path / "data", n_takes=4, seed=5, workers=2).parent
+    small = {"human_channels": 8, "object_channels": 8, "fusion_channels": 8, "head_channels": 8}
+    real_losses, seen = train_module.losses, {}
+
+    def recording(pred, batch):
+        seen[noise].append(
+            (torch.is_inference_mode_enabled(), batch["human_in"].clone(), batch["human_out"])
+        )
+        return real_losses(pred, batch)
+
+    monkeypatch.setattr(train_module, "losses", recording)
+    for noise in (0.0, 0.05):
+        seen[noise] = []
+        config = TrainConfig(max_epochs=1, split="window", human_noise=noise)
+        train(Method.HOGCN, data, tmp_path / f"noise{noise}" / "hogcn.pt", config,
+              model_config=small, progress=False)  # fmt: skip
+    clean, noisy = seen[0.0], seen[0.05]
+    assert [c[0] for c in clean] == [n[0] for n in noisy] and any(c[0] for c in clean)
+    training = [(c, n) for c, n in zip(clean, noisy, strict=True) if not c[0]]
+    diff = torch.cat([(n[1] - c[1]).flatten() for c, n in training])
+    assert float(diff.std()) == pytest.approx(0.05, rel=0.05) and abs(float(diff.mean())) < 0.005
+    assert all(torch.equal(c[2], n[2]) for c, n in training)  # the targets stay clean
+    assert all(torch.equal(c[1], n[1]) for c, n in zip(clean, noisy, strict=True) if c[0])
+    with pytest.raises(ValueError, match=r"human_noise must be in \[0, 1\) metres, got -0.1"):
+        TrainConfig(human_noise=-0.1)
