@@ -117,7 +117,6 @@ def bench_train(args: argparse.Namespace) -> int:
     import math
     from pathlib import Path
 
-    import numpy as np
     import torch
     from torch.utils.flop_counter import FlopCounterMode
 
@@ -161,17 +160,12 @@ def bench_train(args: argparse.Namespace) -> int:
         model, _ = build(method, descriptors, doc["model_config"])
         # The validation pass: its runner made anew each epoch (an export, where it runs in ONNX
         # Runtime), then its batches.
-        setups = []
-        for _ in range(3):
-            start = time.perf_counter()
-            validation_runner(model, "cpu").close()
-            setups.append(time.perf_counter() - start)
+        val_setup_ms, _ = _latency(lambda m=model: validation_runner(m, "cpu").close(), 3, warmup=0)
         run = validation_runner(model, "cpu")
         val_p50, _ = _latency(
             lambda r=run: r(val_human, val_keypoints, val_category), max(3, args.steps // 4)
         )
         run.close()
-        val_setup_ms = float(np.median(setups) * 1e3)
         val_batches = math.ceil(doc.get("val_windows", 0) / VAL_BATCH)
         val_s = (val_setup_ms + val_batches * val_p50) / 1e3
         two = isinstance(model, HOGCN)
@@ -231,10 +225,11 @@ def _validation_words(rows: list[dict]) -> str:
     return "eager PyTorch" if backends == {"torch"} else "ONNX Runtime or eager PyTorch"
 
 
-def _latency(fn, repeats: int) -> tuple[float, float]:
+def _latency(fn, repeats: int, warmup: int = 5) -> tuple[float, float]:
+    """Median and 99th percentile (ms) of `repeats` calls of `fn`, after `warmup` calls."""
     import numpy as np
 
-    for _ in range(5):
+    for _ in range(warmup):
         fn()
     times = []
     for _ in range(repeats):

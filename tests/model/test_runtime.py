@@ -94,18 +94,24 @@ def test_validation_runs_on_the_serving_path_with_eagers_losses(monkeypatch, cap
 
     data = _validation_set(300)  # a batch of 256 and a remainder
     cpu = torch.device("cpu")
+
+    def backend(model) -> str:
+        run = validation_runner(model, cpu)
+        run.close()
+        return run.backend.value
+
     for method in ("hogcn", "hogcn-nodesc"):
         model = Predictor.load(method, backend="torch").model
-        assert validation_runner(model, cpu).backend == "onnx"
+        assert backend(model) == "onnx"
         fast, eager = (evaluate_loss(model, data, cpu, backend=b) for b in ("onnx", "torch"))
         assert fast.keys() == eager.keys() and eager["loss"] > 0
         for k in eager:
             assert abs(fast[k] - eager[k]) <= 1e-6 * max(1.0, abs(eager[k])), (method, k)
-    assert validation_runner(Predictor.load("cahmp", backend="torch").model, cpu).backend == "torch"
+    assert backend(Predictor.load("cahmp", backend="torch").model) == "torch"
 
     model = Predictor.load(backend="torch").model
     monkeypatch.setattr(
         OnnxRunner, "_check_against", lambda self, ref: (_ for _ in ()).throw(RuntimeError("off"))
     )
-    assert validation_runner(model, cpu).backend == "torch"
+    assert backend(model) == "torch"
     assert "validation in eager PyTorch: off" in capsys.readouterr().out
