@@ -154,6 +154,7 @@ def take_windows(take: Take) -> dict[str, np.ndarray]:
 
 def dataset_fingerprint(directory: Path) -> str:
     """Hash of a dataset's manifest and its takes' sizes and times: the windows' cache key."""
+    read_manifest(directory)  # a folder that is not a dataset is refused by name
     h = hashlib.sha256()
     h.update((directory / MANIFEST).read_bytes())
     for p in take_files(directory):

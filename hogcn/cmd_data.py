@@ -63,6 +63,11 @@ def register(sub) -> None:
         help="share of forward pushes walked into without stopping, as in the paper's released "
         "take (default 0)",
     )  # fmt: skip
+    s.add_argument(
+        "--duration-scale", type=float, default=1.0,
+        help="stretch the time pushes, pulls and moves take; with --translation-scale at the "
+        "same value, the same speeds for longer (default 1)",
+    )  # fmt: skip
     s.add_argument("--json", action="store_true", help="print one JSON document")
     s.set_defaults(run=synth)
 
@@ -155,6 +160,7 @@ def synth(args: argparse.Namespace) -> int:
         args.gait_sway,
         args.swing_scale,
         args.walk_in_fraction,
+        args.duration_scale,
     )
     start = time.perf_counter()
     with tqdm(total=args.takes, desc="synth", unit="take", leave=False) as bar:

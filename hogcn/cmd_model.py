@@ -87,6 +87,11 @@ def register(sub) -> None:
         help="also find the synthetic windows of this dataset that the method takes each real "
         "window for, in its object head's features (model.probe.neighbours; HO-GCN variants)",
     )  # fmt: skip
+    pr.add_argument(
+        "--kinematics", type=Path, default=None, metavar="DATA",
+        help="also say how far this synthetic dataset's objects go that move as the real one "
+        "does at frame K, with no model (model.probe.kinematic_matches)",
+    )  # fmt: skip
     pr.add_argument("--json", action="store_true", help="print one JSON document")
     pr.set_defaults(run=probe)
 
@@ -163,6 +168,8 @@ def probe(args: argparse.Namespace) -> int:
     from model import Predictor
     from model.probe import (
         check_features,
+        kinematic_matches,
+        kinematics_table,
         neighbours,
         neighbours_table,
         table,
@@ -182,6 +189,7 @@ def probe(args: argparse.Namespace) -> int:
             raise UsageError(f"--neighbours: {e}") from None
     synthetic = load_windows(args.transplant) if args.transplant is not None else None
     nearest = load_windows(args.neighbours) if args.neighbours is not None else None
+    moving = load_windows(args.kinematics) if args.kinematics is not None else None
     doc, texts = {"method": predictor.method.value, "takes": {}}, []
     for f in files:
         for i, take in enumerate(import_paper(f)):
@@ -202,5 +210,12 @@ def probe(args: argparse.Namespace) -> int:
                     raise UsageError(f"--neighbours: {e}") from None
                 doc["takes"][name]["neighbours"] = n
                 texts.append(neighbours_table(n, doc["method"]))
+            if moving is not None:
+                try:
+                    km = kinematic_matches(w, take.meta.object, moving)
+                except ValueError as e:
+                    raise UsageError(f"--kinematics: {e}") from None
+                doc["takes"][name]["kinematics"] = km
+                texts.append(kinematics_table(km))
     emit(doc, as_json=args.json, text="\n\n".join(texts))
     return 0

@@ -339,3 +339,80 @@ def neighbours_table(result: dict, method: str) -> str:
             f"{n['true_mm']:5.0f} {n['predicted_mm']:5.0f}"
         )
     return "\n".join(rows)
+
+
+KINEMATIC_SPEED_MPS = 0.05  # synthetic windows within this of the real one's speed at frame K …
+KINEMATIC_MIN = 10  # … and of its trend (TREND_MPS); fewer matches than this are not summarised
+KEPT_MIN_MPS = 0.1  # whether an object keeps its speed is asked only of one moving this fast
+
+
+def kinematic_matches(windows: dict[str, np.ndarray], instance: str, synthetic: Windows,
+                      speed_tol: float = KINEMATIC_SPEED_MPS,
+                      trend_tol: float = TREND_MPS) -> dict:  # fmt: skip
+    """What the synthetic data says of each real window from the object's own motion alone, with
+    no model and no person: the synthetic windows of the same category whose object moves as
+    the real one does at frame K (speed within `speed_tol`, trend within `trend_tol`, m/s), and
+    how far they truly go over the next second, against how far the real object goes and how
+    far constant velocity would take it. Their mean travel is what a method that reads only the
+    object's motion would learn to predict from this data (the conditional mean its loss
+    rewards), whatever its architecture.
+
+    Per real window: speed, trend, true travel and constant velocity's (mm); the matches' count,
+    mean and 90th-percentile travel, and the share that keeps its speed (travels at least 90 %
+    of its own constant-velocity distance; asked where the real object moves at `KEPT_MIN_MPS` or
+    more). Counts under `KINEMATIC_MIN` give no summary (None)."""
+    category = resolve_category(instance)
+    same = np.array([resolve_category(str(o)) is category for o in synthetic.objects])
+    if not same.any():
+        raise ValueError(f"no synthetic windows of category {category} to match the real take's")
+
+    def constant_velocity_mm(kp: np.ndarray) -> np.ndarray:
+        return 1000 * _speed_at_k(kp) * SAMPLE_S * (kp.shape[1] - OBSERVED)
+
+    syn_k = synthetic.keypoints[same]
+    syn_speed, syn_trend, syn_true = _speed_at_k(syn_k), _trend(syn_k), _true_travel_mm(syn_k)
+    syn_kept = syn_true >= 0.9 * constant_velocity_mm(syn_k)
+    real_k = windows["keypoints"]
+    speed, trend = _speed_at_k(real_k), _trend(real_k)
+    true, cv = _true_travel_mm(real_k), constant_velocity_mm(real_k)
+    rows = []
+    for i in range(len(real_k)):
+        alike_speed = np.abs(syn_speed - speed[i]) <= speed_tol
+        m = alike_speed & (np.abs(syn_trend - trend[i]) <= trend_tol)
+        enough = m.sum() >= KINEMATIC_MIN
+        rows.append({
+            "speed_mps": float(speed[i]), "trend_mps": float(trend[i]),
+            "true_mm": float(true[i]), "constant_velocity_mm": float(cv[i]),
+            "matches": int(m.sum()),
+            "matched_true_mm": float(syn_true[m].mean()) if enough else None,
+            "matched_p90_mm": float(np.percentile(syn_true[m], 90)) if enough else None,
+            "matched_kept_speed": (
+                float(syn_kept[m].mean()) if enough and speed[i] >= KEPT_MIN_MPS else None
+            ),
+        })  # fmt: skip
+    return {"category": str(category), "synthetic_windows": int(same.sum()),
+            "speed_tol_mps": speed_tol, "trend_tol_mps": trend_tol, "windows": rows}  # fmt: skip
+
+
+def kinematics_table(result: dict) -> str:
+    """`kinematic_matches` as plain text: one row per real window."""
+
+    def cell(x, spec: str) -> str:
+        return format(x, spec) if x is not None else f"{'-':>5}"
+
+    rows = [
+        f"each real window against the {result['synthetic_windows']} synthetic {result['category']} "
+        f"windows whose object moves as it does at frame K (speed within "
+        f"{result['speed_tol_mps']} m/s, trend within {result['trend_tol_mps']}): travel over the "
+        "next second in mm (true, constant velocity's; the matches' mean and 90th percentile, and "
+        "their share that keeps its speed); no model, no person",
+        f"{'window':>6} {'speed':>6} {'trend':>6} {'true':>5} {'c.v.':>5}  │ {'n':>5} {'mean':>5} "
+        f"{'p90':>5} {'kept':>5}",
+    ]
+    for i, r in enumerate(result["windows"]):
+        rows.append(
+            f"{i:>6} {r['speed_mps']:6.2f} {r['trend_mps']:+6.2f} {r['true_mm']:5.0f} "
+            f"{r['constant_velocity_mm']:5.0f}  │ {r['matches']:5d} {cell(r['matched_true_mm'], '5.0f')} "
+            f"{cell(r['matched_p90_mm'], '5.0f')} {cell(r['matched_kept_speed'], '5.0%')}"
+        )
+    return "\n".join(rows)

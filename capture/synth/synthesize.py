@@ -48,13 +48,18 @@ class Variation:
     take's person, pushing a table, swings for about 0.66 s), and `walk_in_fraction` of the
     forward pushes are walked into: the person arrives walking, reaches out on the way and
     pushes at once, and the push cruises (the released take: walking up at 0.45–0.57 m/s, the
-    hips still at 0.4 m/s as the table starts, which then moves at a steady 0.4 m/s)."""
+    hips still at 0.4 m/s as the table starts, which then moves at a steady 0.4 m/s), and
+    `duration_scale` stretches the time pushes, pulls and moves take (with `translation_scale`
+    at the same value: the same speeds, for longer; the released take's table moves at a
+    steady 0.4 m/s for over a second, where a default synthetic table moving so is about to
+    stop: `hogcn probe --kinematics`)."""
 
     cruise_fraction: float = 0.0
     translation_scale: float = 1.0
     gait_sway: float = 0.0
     swing_scale: float = 1.0
     walk_in_fraction: float = 0.0
+    duration_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.cruise_fraction <= 1.0:
@@ -69,6 +74,8 @@ class Variation:
             raise ValueError(f"swing_scale must be in [0.5, 3], got {self.swing_scale!r}")
         if not 0.0 <= self.walk_in_fraction <= 1.0:
             raise ValueError(f"walk_in_fraction must be in [0, 1], got {self.walk_in_fraction!r}")
+        if not 0.5 <= self.duration_scale <= 5.0:
+            raise ValueError(f"duration_scale must be in [0.5, 5], got {self.duration_scale!r}")
 
     def manifest(self) -> dict:
         """The fields that differ from the default, for the dataset's manifest."""
@@ -197,7 +204,8 @@ def synthesize_take(spec: TakeSpec, seed: int, variation: Variation = Variation(
     grasp_local = grasp_points(model, spec.action)
     path_m, peak_z = _intended_stance_path(intent, model, grasp_local)
     # The person walks the object's way; at no more than their walking pace.
-    manip = max(1.2, manip + 0.45 * extra, 2.2 * path_m / pace)
+    stretch = variation.duration_scale if _class_of(spec.action) == "translation" else 1.0
+    manip = max(1.2, stretch * (manip + 0.45 * extra), 2.2 * path_m / pace)
     # Room after the planned release for the hands to hold on while the object steadies.
     rest = max(0.3 + ManipulationPlan.max_hold_extra_s, rest + 0.3 * extra)
     t_arrive = idle + approach

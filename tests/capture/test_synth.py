@@ -182,6 +182,38 @@ def test_translation_scale_stretches_pushes_only():
         assert b.keyframes[-1].rotvec == a.keyframes[-1].rotvec
 
 
+def test_duration_scale_makes_pushes_longer_at_the_same_speed():
+    """`duration_scale` with `translation_scale` at the same value: a push goes twice as far in
+    twice the time, at about the default's speed; a tilt keeps its timing; the default draws
+    nothing extra."""
+    specs = dataset_specs(40, seed=2)
+    push = next(s for s in specs if s.action is Action.PUSH_FORWARD)
+    tilt = next(s for s in specs if s.action is Action.TILT_LEFT)
+    longer = Variation(translation_scale=2.0, duration_scale=2.0)
+
+    def manipulation_s(take):
+        t0, t1 = take.meta.extra["phases_s"]["manipulate"]
+        return t1 - t0
+
+    def travel_and_mean_speed(take):
+        c = take.object_keypoints.mean(1)
+        v = np.linalg.norm(np.diff(c, axis=0), axis=1) * take.fps
+        return np.linalg.norm(c[-1] - c[0]), v[v > 0.05].mean()
+
+    plain, long = synthesize_take(push, 2), synthesize_take(push, 2, longer)
+    assert manipulation_s(long) == pytest.approx(2 * manipulation_s(plain), abs=2e-3)
+    (d0, v0), (d1, v1) = travel_and_mean_speed(plain), travel_and_mean_speed(long)
+    assert d1 == pytest.approx(2 * d0, rel=0.1) and v1 == pytest.approx(v0, rel=0.25)
+    assert manipulation_s(synthesize_take(tilt, 2, longer)) == pytest.approx(
+        manipulation_s(synthesize_take(tilt, 2)), abs=1e-9
+    )
+    np.testing.assert_array_equal(
+        synthesize_take(push, 2, Variation(duration_scale=1.0)).skeleton, plain.skeleton
+    )
+    with pytest.raises(ValueError, match=r"duration_scale must be in \[0.5, 5\], got 0.1"):
+        Variation(duration_scale=0.1)
+
+
 def test_gait_sway_moves_the_trunk_over_each_step():
     """`gait_sway`: while the person walks the object along, the trunk, head and hands move
     against the pelvis about as in the paper's released take (head ~0.14 m/s there); without it

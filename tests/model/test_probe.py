@@ -16,6 +16,8 @@ from model.probe import (
     PROBES,
     UPPER,
     _relabellings,
+    kinematic_matches,
+    kinematics_table,
     neighbours,
     probe,
     probed_humans,
@@ -203,3 +205,83 @@ def test_the_command_refuses_neighbours_of_a_method_without_features(tmp_path):
     )  # fmt: skip
     assert out.returncode == 2 and "--neighbours" in out.stderr and "'cte'" in out.stderr
     assert "Traceback" not in out.stderr and out.stdout == ""
+
+
+def _moving_tables(speeds_and_future_steps: list[tuple[float, float]]):
+    """Windows of table1 sliding along x: each observed at a steady speed (m/s), then moving by
+    a steady step (m) per future frame."""
+    from capture.objects import instance_model
+    from capture.windows import OBSERVED, SAMPLE_S, Windows
+
+    shape = instance_model("table1").keypoints
+    paths = []
+    for speed, future_step in speeds_and_future_steps:
+        x = np.arange(20) * speed * SAMPLE_S
+        x[OBSERVED:] = x[OBSERVED - 1] + np.arange(1, 11) * future_step
+        paths.append(x)
+    n = len(paths)
+    offset = np.zeros((n, 20, 1, 3))
+    offset[..., 0, 0] = np.asarray(paths)
+    return Windows(
+        human=np.zeros((n, 20, 21, 3), np.float32),
+        keypoints=(shape[None, None] + offset).astype(np.float32),
+        delta=np.zeros((n, 10, 6), np.float32), moving=np.zeros((n, 10), np.uint8),
+        at_rest=np.zeros(n, bool), take=np.arange(n, dtype=np.int32),
+        start_s=np.zeros(n, np.float32), take_names=tuple(f"t{i}" for i in range(n)),
+        take_objects=("table1",) * n, take_actions=("push_forward",) * n,
+        take_actors=("a",) * n,
+    )  # fmt: skip
+
+
+def test_kinematic_matches_summarise_the_objects_that_move_alike():
+    """Ten synthetic tables at 0.4 m/s that keep going (400 mm in the next second), ten that
+    slow to a crawl (100 mm) and ten at 0.1 m/s: a real table at 0.42 m/s is matched to the
+    first twenty alone, whose mean travel is 250 mm and half of which keep their speed."""
+    synthetic = _moving_tables([(0.4, 0.04)] * 10 + [(0.4, 0.01)] * 10 + [(0.1, 0.01)] * 10)
+    real = _moving_tables([(0.42, 0.042), (0.0, 0.0)])
+    r = kinematic_matches({"keypoints": real.keypoints}, "table1", synthetic)
+    fast, still = r["windows"]
+    assert r["synthetic_windows"] == 30 and r["category"] == "table"
+    assert fast["speed_mps"] == pytest.approx(0.42, abs=1e-4)
+    assert fast["trend_mps"] == pytest.approx(0.0, abs=1e-4)
+    assert fast["true_mm"] == pytest.approx(420, abs=0.1)
+    assert fast["constant_velocity_mm"] == pytest.approx(420, abs=0.1)
+    assert fast["matches"] == 20
+    assert fast["matched_true_mm"] == pytest.approx(250, abs=0.1)
+    assert fast["matched_p90_mm"] == pytest.approx(400, abs=0.1)
+    assert fast["matched_kept_speed"] == pytest.approx(0.5)
+    # At rest: nothing here moves as slowly; too few matches give no summary.
+    assert still["matches"] == 0 and still["matched_true_mm"] is None
+    assert still["matched_kept_speed"] is None
+    text = kinematics_table(r)
+    assert "  250  " in text and "50%" in text and text.count("\n") == 3
+    with pytest.raises(ValueError, match="category chair"):
+        kinematic_matches({"keypoints": real.keypoints}, "chair1", synthetic)
+
+
+def test_kinematic_matches_of_the_released_take(real_windows, table_pushes):
+    """Every real window gets a row; the steady ones' constant-velocity travel is the table's
+    ~0.4 m/s over a second; the windows at rest ask nothing of keeping a speed."""
+    r = kinematic_matches(real_windows, "table1", table_pushes)
+    assert len(r["windows"]) == 18
+    for row in r["windows"][10:]:
+        assert 350 < row["constant_velocity_mm"] < 520 and 400 < row["true_mm"] < 470
+    assert all(row["matched_kept_speed"] is None for row in r["windows"][:7])
+
+
+def test_the_command_prints_kinematics_and_refuses_a_folder_that_is_not_a_dataset(
+    table_push_dir, tmp_path
+):
+    out = subprocess.run(
+        [sys.executable, "-m", "hogcn", "probe", "--json", "--kinematics", str(table_push_dir)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    (take,) = json.loads(out.stdout)["takes"].values()
+    assert len(take["kinematics"]["windows"]) == 18
+    out = subprocess.run(
+        [sys.executable, "-m", "hogcn", "probe", "--kinematics", str(tmp_path)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert f"{tmp_path} is not a dataset: it has no manifest.json" in out.stderr
