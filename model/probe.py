@@ -22,6 +22,10 @@ person the real one's.
 
 `neighbours` asks what the method takes each real window for: the synthetic windows nearest
 to it in what the object head reads (HO-GCN variants), with their motion and travel.
+
+`kinematic_matches` asks the data, with no method: how far the synthetic objects go that move
+as the real one does at frame K (what any method reading only the object's motion would learn
+to predict from that data).
 """
 
 import numpy as np
