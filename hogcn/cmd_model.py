@@ -42,6 +42,11 @@ def register(sub) -> None:
         "--human-noise", type=float, default=0.0, metavar="M",
         help="Gaussian noise (m) added to each observed joint in training batches (default 0)",
     )  # fmt: skip
+    t.add_argument(
+        "--carry-person", type=float, default=0.0, metavar="P",
+        help="share of training windows whose observed person is their frame-K pose carried "
+        "along the object's path, skipped by the human loss (default 0)",
+    )  # fmt: skip
     t.add_argument("--max-minutes", type=float, default=60.0)
     t.add_argument("--json", action="store_true", help="print one JSON document")
     t.set_defaults(run=train)
@@ -104,7 +109,8 @@ def train(args: argparse.Namespace) -> int:
 
     config = TrainConfig(seed=args.seed, device=args.device, max_epochs=args.max_epochs, patience=args.patience,
                          max_minutes=args.max_minutes, lr=args.lr, split=args.split,
-                         lr_drop=args.lr_drop, human_noise=args.human_noise)  # fmt: skip
+                         lr_drop=args.lr_drop, human_noise=args.human_noise,
+                         carry_person=args.carry_person)  # fmt: skip
     result = run(
         parse_method(args.model),
         args.data,

@@ -45,6 +45,12 @@ class TrainConfig:
     # test of whether the object head leans on fine cues of the synthetic people (README,
     # "Results").
     human_noise: float = 0.0
+    # Share of the windows of each training batch whose observed person is replaced by the
+    # frame-K pose carried along the object's path (`model.probe`'s "carried": no walking, no
+    # sway); the human term of the loss skips them, their future being a real one. Not the
+    # paper's; a test of whether the object head can be made to read the object's motion
+    # rather than the person's (README, "Results").
+    carry_person: float = 0.0
     max_minutes: float = 60.0
     seed: int = 0
     device: str = "auto"
@@ -62,6 +68,10 @@ class TrainConfig:
             raise ValueError(
                 f"TrainConfig.human_noise must be in [0, 1) metres, got {self.human_noise!r}"
             )
+        if not 0 <= self.carry_person <= 1:
+            raise ValueError(
+                f"TrainConfig.carry_person must be in [0, 1], got {self.carry_person!r}"
+            )
         if not 0 <= self.lr_drop < 1:
             raise ValueError(f"TrainConfig.lr_drop must be in [0, 1), got {self.lr_drop!r}")
         if self.split not in ("take", "window"):
@@ -78,7 +88,12 @@ def losses(
     l_c = ((torch.sigmoid(pred["moving_logit"]) - batch["moving"]) ** 2).mean()
     l_delta = (pred["delta"] - batch["delta"]).norm(dim=-1).mean()
     l_p = (p_hat - batch["keypoints_out"]).norm(dim=-1).mean()
-    l_x = (pred["human"] - batch["human_out"]).norm(dim=-1).mean()
+    if "human_weight" in batch:  # (N,): windows whose observed person is real count for l_x
+        per_window = (pred["human"] - batch["human_out"]).norm(dim=-1).mean((1, 2))
+        weight = batch["human_weight"]
+        l_x = (per_window * weight).sum() / weight.sum().clamp_min(1.0)
+    else:
+        l_x = (pred["human"] - batch["human_out"]).norm(dim=-1).mean()
     total = LAMBDA_1 * (l_c + l_delta + l_p) + LAMBDA_2 * l_x
     logs = {
         "loss": total.item(),
@@ -88,6 +103,18 @@ def losses(
         "mpjpe_h": l_x.item(),
     }
     return total, logs
+
+
+def carried_people(batch: dict[str, torch.Tensor], share: float) -> dict[str, torch.Tensor]:
+    """`TrainConfig.carry_person`: about `share` of the windows, drawn anew, get their observed
+    person replaced by the frame-K pose moved along the object centre's path (frame K kept), and
+    a `human_weight` of 0 so that the loss's human term skips them; the rest weigh 1."""
+    human, keypoints = batch["human_in"], batch["keypoints_in"]  # (N, 3, T, V)
+    centre = keypoints.mean(3, keepdim=True)
+    carried = human[:, :, -1:] + (centre - centre[:, :, -1:])
+    chosen = torch.rand(len(human), device=human.device) < share
+    human = torch.where(chosen[:, None, None, None], carried, human)
+    return batch | {"human_in": human, "human_weight": (~chosen).to(human.dtype)}
 
 
 def adam(model: torch.nn.Module, lr: float) -> torch.optim.Adam:
@@ -313,6 +340,8 @@ def train(
             if config.human_noise:
                 noisy = batch["human_in"] + config.human_noise * torch.randn_like(batch["human_in"])
                 batch = batch | {"human_in": noisy}
+            if config.carry_person:
+                batch = carried_people(batch, config.carry_person)
             pred = model(batch["human_in"], batch["keypoints_in"], None, batch["category"])
             loss, logs = losses(pred, batch)
             optimizer.zero_grad(set_to_none=True)

@@ -381,3 +381,44 @@ def test_human_noise_perturbs_the_training_inputs_alone(tmp_path, monkeypatch):
     assert all(torch.equal(c[1], n[1]) for c, n in zip(clean, noisy, strict=True) if c[0])
     with pytest.raises(ValueError, match=r"human_noise must be in \[0, 1\) metres, got -0.1"):
         TrainConfig(human_noise=-0.1)
+
+
+def test_carried_people_replace_the_chosen_windows_and_leave_the_human_loss_to_the_rest():
+    """`carry_person`: a chosen window's observed person is its frame-K pose moved along the
+    object centre's path, with a human weight of 0; the others are untouched and weigh 1; and
+    the loss's human term ignores the windows that weigh 0."""
+    from model.train import carried_people, losses
+
+    g = torch.Generator().manual_seed(3)
+    n = 400
+    batch = {
+        "human_in": torch.randn(n, 3, 10, 21, generator=g),
+        "keypoints_in": torch.randn(n, 3, 10, 12, generator=g),
+        "human_out": torch.randn(n, 10, 21, 3, generator=g),
+        "keypoints_out": torch.randn(n, 10, 12, 3, generator=g),
+        "delta": torch.zeros(n, 10, 6), "moving": torch.zeros(n, 10),
+    }  # fmt: skip
+    torch.manual_seed(0)
+    out = carried_people(batch, 0.5)
+    chosen = out["human_weight"] == 0
+    assert 150 < int(chosen.sum()) < 250 and set(out["human_weight"].tolist()) == {0.0, 1.0}
+    assert torch.equal(out["human_in"][~chosen], batch["human_in"][~chosen])
+    centre = batch["keypoints_in"][chosen].mean(3, keepdim=True)
+    expected = batch["human_in"][chosen][:, :, -1:] + centre - centre[:, :, -1:]
+    torch.testing.assert_close(out["human_in"][chosen], expected)
+    torch.testing.assert_close(out["human_in"][:, :, -1], batch["human_in"][:, :, -1])
+    assert out["keypoints_in"] is batch["keypoints_in"]
+
+    pred = {
+        "human": torch.randn(n, 10, 21, 3, generator=g),
+        "delta": torch.zeros(n, 10, 6), "moving_logit": torch.zeros(n, 10),
+    }  # fmt: skip
+    _, logs = losses(pred, out)
+    moved = out | {"human_out": torch.where(chosen[:, None, None, None], 10.0, out["human_out"])}
+    _, moved_logs = losses(pred, moved)
+    assert moved_logs["mpjpe_h"] == pytest.approx(logs["mpjpe_h"], rel=1e-6)
+    alone = {k: v[~chosen] for k, v in out.items() if k != "human_weight"}
+    _, alone_logs = losses({k: v[~chosen] for k, v in pred.items()}, alone)
+    assert logs["mpjpe_h"] == pytest.approx(alone_logs["mpjpe_h"], rel=1e-5)
+    with pytest.raises(ValueError, match=r"carry_person must be in \[0, 1\], got 1.5"):
+        TrainConfig(carry_person=1.5)
