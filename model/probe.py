@@ -130,6 +130,12 @@ def _relabellings(instance: str) -> list[np.ndarray]:
     return [np.arange(len(kp))] + ([order] if same else [])
 
 
+def _of_category(synthetic: Windows, category) -> np.ndarray:
+    """(N,) bool: the synthetic windows whose object is of `category` (resolved once a take)."""
+    per_take = [resolve_category(str(o)) is category for o in synthetic.take_objects]
+    return np.array(per_take, dtype=bool)[synthetic.take]
+
+
 def transplanted(windows: dict[str, np.ndarray], instance: str, synthetic: Windows,
                  max_pairs: int = 4000) -> tuple[dict, dict]:  # fmt: skip
     """The observed people and objects of `transplant`'s pairs, combined each way (`PAIRINGS`)
@@ -138,7 +144,7 @@ def transplanted(windows: dict[str, np.ndarray], instance: str, synthetic: Windo
     real_h, real_k = windows["human"][:, :OBSERVED], windows["keypoints"][:, :OBSERVED]
     real_i = np.flatnonzero(_speed_at_k(real_k) >= STEADY_MPS)
     category = resolve_category(instance)
-    same = np.array([resolve_category(str(o)) is category for o in synthetic.objects])
+    same = _of_category(synthetic, category)
     speed = _speed_at_k(synthetic.keypoints[:, :OBSERVED])
     syn_i = np.flatnonzero(same & (speed >= STEADY_MPS) & (speed <= TRANSPLANT_MAX_MPS))
     if not len(real_i) or not len(syn_i):
@@ -345,8 +351,8 @@ def neighbours_table(result: dict, method: str) -> str:
     return "\n".join(rows)
 
 
-KINEMATIC_SPEED_MPS = 0.05  # synthetic windows within this of the real one's speed at frame K …
-KINEMATIC_MIN = 10  # … and of its trend (TREND_MPS); fewer matches than this are not summarised
+KINEMATIC_SPEED_MPS = 0.05  # matches: within this of the real speed at frame K (and TREND_MPS)
+KINEMATIC_MIN = 10  # fewer matches than this give no summary
 KEPT_MIN_MPS = 0.1  # whether an object keeps its speed is asked only of one moving this fast
 
 
@@ -366,7 +372,7 @@ def kinematic_matches(windows: dict[str, np.ndarray], instance: str, synthetic: 
     of its own constant-velocity distance; asked where the real object moves at `KEPT_MIN_MPS` or
     more). Counts under `KINEMATIC_MIN` give no summary (None)."""
     category = resolve_category(instance)
-    same = np.array([resolve_category(str(o)) is category for o in synthetic.objects])
+    same = _of_category(synthetic, category)
     if not same.any():
         raise ValueError(f"no synthetic windows of category {category} to match the real take's")
 
