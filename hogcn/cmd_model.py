@@ -97,6 +97,11 @@ def register(sub) -> None:
         help="also say how far this synthetic dataset's objects go that move as the real one "
         "does at frame K, with no model (model.probe.kinematic_matches)",
     )  # fmt: skip
+    pr.add_argument(
+        "--still-object", type=Path, default=None, metavar="DATA",
+        help="also predict this synthetic dataset's test windows whose object moves, with the "
+        "object's observed keypoints held still (model.probe.still_object)",
+    )  # fmt: skip
     pr.add_argument("--json", action="store_true", help="print one JSON document")
     pr.set_defaults(run=probe)
 
@@ -167,8 +172,10 @@ def evaluate(args: argparse.Namespace) -> int:
 
 
 def probe(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from capture.importers.paper import import_paper
-    from capture.windows import load_windows, take_windows
+    from capture.windows import Split, load_windows, split_windows, take_windows
     from hogcn.cli import UsageError, emit
     from hogcn.cmd_data import _default_real
     from model import Predictor
@@ -178,6 +185,8 @@ def probe(args: argparse.Namespace) -> int:
         kinematics_table,
         neighbours,
         neighbours_table,
+        still_object,
+        still_object_table,
         table,
         transplant,
         transplant_table,
@@ -203,7 +212,8 @@ def probe(args: argparse.Namespace) -> int:
             r = run(predictor, w, [take.meta.object] * len(w["human"]))
             name = f"{Path(f).name}#{i}"
             doc["takes"][name] = {"windows": r["windows"], "true_mm": r["true_mm"].round(1).tolist(),
-                                  "predicted_mm": {k: v.round(1).tolist() for k, v in r["predicted_mm"].items()}}  # fmt: skip
+                                  "predicted_mm": {k: v.round(1).tolist() for k, v in r["predicted_mm"].items()},
+                                  "still_object_mm": r["still_object_mm"].round(1).tolist()}  # fmt: skip
             texts.append(f"{name}\n{table(r, doc['method'])}")
             if synthetic is not None:
                 t = transplant(predictor, w, take.meta.object, synthetic)
@@ -223,5 +233,13 @@ def probe(args: argparse.Namespace) -> int:
                     raise UsageError(f"--kinematics: {e}") from None
                 doc["takes"][name]["kinematics"] = km
                 texts.append(kinematics_table(km))
+    if args.still_object is not None:
+        held = load_windows(args.still_object)
+        try:
+            still = still_object(predictor, held, np.flatnonzero(split_windows(held) == Split.TEST))
+        except ValueError as e:
+            raise UsageError(f"--still-object: {args.still_object}'s test split: {e}") from None
+        doc["still_object"] = still
+        texts.append(still_object_table(still, doc["method"]))
     emit(doc, as_json=args.json, text="\n\n".join(texts))
     return 0

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from capture.objects import Category
+from capture.objects import NUM_KEYPOINTS, Category
 from capture.skeleton import LEFT_HAND, RIGHT_HAND
 from model.graph import V_ALL, V_HUMAN, human_graph, human_object_graphs
 
@@ -63,15 +63,20 @@ class HOGCNConfig:
     # The object's translation as a correction to constant velocity (the centroid's last
     # observed step, repeated) rather than from zero; not in the paper (README, "Results").
     velocity_residual: bool = False
+    # Each input channel of each node standardised by a batch norm before the first layers, as
+    # ST-GCN's input normalisation does; without it a velocity (metres a frame, ~0.04) enters
+    # beside positions of ~1 m. Not in the bundled models (README, "Results").
+    input_norm: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "variant", Variant(self.variant))
-        if self.velocity_residual not in (0, 1):  # True, False, 1 or 0
-            raise ValueError(
-                f"HOGCNConfig.velocity_residual must be true or false (1 or 0), "
-                f"got {self.velocity_residual!r}"
-            )
-        object.__setattr__(self, "velocity_residual", bool(self.velocity_residual))
+        for name in ("velocity_residual", "input_norm"):
+            value = getattr(self, name)
+            if value not in (0, 1):  # True, False, 1 or 0
+                raise ValueError(
+                    f"HOGCNConfig.{name} must be true or false (1 or 0), got {value!r}"
+                )
+            object.__setattr__(self, name, bool(value))
         if self.human_channels != self.object_channels:
             raise ValueError(
                 f"HOGCNConfig.object_channels ({self.object_channels}) must equal human_channels "
@@ -216,6 +221,7 @@ class HOGCN(nn.Module):
         self.register_buffer("steps", steps, persistent=False)
 
         # Positions and velocities, 3 + 3 channels per node.
+        self.human_norm = nn.BatchNorm1d(6 * V_HUMAN) if c.input_norm else None
         self.human_branch = nn.ModuleList(
             [STGConv(6, c.human_channels), STGConv(c.human_channels, c.human_channels)]
         )
@@ -231,6 +237,7 @@ class HOGCN(nn.Module):
             # descriptor broadcast to every keypoint and frame. A 1×1 convolution of the
             # concatenation is W_kp·kp + W_U·U; U is the same everywhere, so W_U·U is computed
             # once per window and broadcast (the same function, 360× less work).
+            self.object_norm = nn.BatchNorm1d(12 * NUM_KEYPOINTS) if c.input_norm else None
             self.object_in = nn.Conv2d(12, 64, 1)
             self.context_in = nn.Linear(context, 64, bias=False) if context else None
             self.object_encoder = nn.Sequential(
@@ -296,7 +303,7 @@ class HOGCN(nn.Module):
         def block(conv: STGConv, x: torch.Tensor, graph) -> torch.Tensor:
             return conv.forward_nodes(x, *graph) if node_major else conv(x, *graph)
 
-        x = torch.cat([human, _velocity(human)], 1)  # (N, 6, T, 21)
+        x = _normalised(self.human_norm, torch.cat([human, _velocity(human)], 1))  # (N, 6, T, 21)
         if node_major:
             x = x.permute(0, 3, 2, 1)
         graph_h = split_partitions(self.A_h)
@@ -306,9 +313,10 @@ class HOGCN(nn.Module):
         if self.uses_object:
             hands = human[:, :, :, [LEFT_HAND, RIGHT_HAND]]  # (N, 3, T, 2)
             offsets = [keypoints - hands[..., i : i + 1] for i in range(2)]  # each (N, 3, T, 12)
-            o = self.object_in(
-                torch.cat([keypoints, _velocity(keypoints), *offsets], 1)
-            )  # (N, 64, T, 12)
+            o = _normalised(
+                self.object_norm, torch.cat([keypoints, _velocity(keypoints), *offsets], 1)
+            )
+            o = self.object_in(o)  # (N, 64, T, 12)
             if self.context_in is not None:
                 o = o + self.context_in(self._context(category))[:, :, None, None]
             o = self.object_encoder(o)  # (N, C, T, 12)
@@ -359,6 +367,16 @@ class HOGCN(nn.Module):
         if self.config.variant is Variant.ONEHOT:
             return self.code[category]
         return self.U[category]
+
+
+def _normalised(norm: nn.BatchNorm1d | None, x: torch.Tensor) -> torch.Tensor:
+    """`HOGCNConfig.input_norm`: x (N, C, T, V) through a batch norm over its C·V channels (one
+    per channel and node, over windows and frames); x itself where there is none."""
+    if norm is None:
+        return x
+    n, c, t, v = x.shape
+    y = norm(x.permute(0, 1, 3, 2).reshape(n, c * v, t))
+    return y.view(n, c, v, t).permute(0, 1, 3, 2)
 
 
 def _velocity(x: torch.Tensor) -> torch.Tensor:

@@ -11,6 +11,10 @@ frames (frame K is the last):
     rigid-legs   thighs, shins, feet and toes moving rigidly with the hip, the rest as captured
     rigid-upper  trunk, head and arms moving rigidly with the hip, the rest as captured
 
+and, the other way round, `still object`: the person as captured and the object's keypoints
+held at their frame-K pose, which tells how much of the prediction comes from the object's own
+observed motion (constant velocity: all of it; a method that reads the person alone: none).
+
 On the paper's released take this shows that the learned methods read the real person's
 walking body as "about to stop" (README, "Results").
 
@@ -22,6 +26,9 @@ person the real one's.
 
 `neighbours` asks what the method takes each real window for: the synthetic windows nearest
 to it in what the object head reads (HO-GCN variants), with their motion and travel.
+
+`still_object` asks the same of synthetic windows: how much a method's object prediction loses
+when the object's observed motion is taken from it (its keypoints held at frame K).
 
 `kinematic_matches` asks the data, with no method: how far the synthetic objects go that move
 as the real one does at frame K (what any method reading only the object's motion would learn
@@ -95,17 +102,60 @@ def probe(predictor, windows: dict[str, np.ndarray], objects: list[str]) -> dict
     predicted = {
         name: travel_mm(predictor, hp, k, objects) for name, hp in probed_humans(h, k).items()
     }
-    return {"windows": idx.tolist(), "true_mm": true, "predicted_mm": predicted}
+    still = travel_mm(predictor, h, np.repeat(k[:, K : K + 1], OBSERVED, 1), objects)
+    return {"windows": idx.tolist(), "true_mm": true, "predicted_mm": predicted,
+            "still_object_mm": still}  # fmt: skip
+
+
+def still_object(predictor, synthetic: Windows, which: np.ndarray | None = None) -> dict:
+    """The synthetic windows (of `which`, indices; default all) whose object moves at least
+    `STEADY_MPS` at frame K, predicted as observed and with the object's keypoints held at their
+    frame-K pose (the person as observed): the true and predicted travel over the next second
+    and MPJPE-O over its 10 frames (mm; mean over windows). What the prediction loses with the
+    object held still is what it reads from the object's own motion."""
+    which = np.arange(len(synthetic)) if which is None else np.asarray(which)
+    moving = which[_speed_at_k(synthetic.keypoints[which]) >= STEADY_MPS]
+    if not len(moving):
+        raise ValueError(
+            f"no window here has its object moving at {STEADY_MPS} m/s or more at frame K"
+        )
+    human, kp = synthetic.human[moving], synthetic.keypoints[moving]
+    objects = [synthetic.objects[i] for i in moving]
+    inputs = {
+        "observed": kp[:, :OBSERVED],
+        "still object": np.repeat(kp[:, K : K + 1], OBSERVED, 1),
+    }
+    out = {"windows": len(moving), "true_mm": float(_true_travel_mm(kp).mean())}
+    for name, k in inputs.items():
+        p = predictor.predict(human[:, :OBSERVED], k, objects)
+        travel = np.linalg.norm(p.object_keypoints[:, -1].mean(1) - kp[:, K].mean(1), axis=-1)
+        error = np.linalg.norm(p.object_keypoints - kp[:, OBSERVED:], axis=-1).mean()
+        out[name] = {"predicted_mm": float(1000 * travel.mean()), "mpjpe_o_mm": float(1000 * error)}
+    return out
+
+
+def still_object_table(result: dict, method: str) -> str:
+    """`still_object` as plain text."""
+    rows = [f"{method}: {result['windows']} synthetic windows whose object moves at {STEADY_MPS} m/s "
+            f"or more at frame K (true travel over the next second {result['true_mm']:.0f} mm)",
+            f"{'object':<14} {'travel (mm)':>12} {'MPJPE-O (mm)':>13}"]  # fmt: skip
+    for name in ("observed", "still object"):
+        r = result[name]
+        rows.append(f"{name:<14} {r['predicted_mm']:12.0f} {r['mpjpe_o_mm']:13.1f}")
+    return "\n".join(rows)
 
 
 def table(result: dict, method: str) -> str:
     """The probe as plain text: one row per window, one column per probe."""
-    head = f"{'window':>6}  {'true':>6}  " + "  ".join(f"{p:>11}" for p in PROBES)
-    rows = [f"{method}: object travel over the next second (mm), per probe", head]
+    columns = [result["predicted_mm"][p] for p in PROBES] + [result["still_object_mm"]]
+    names = (*PROBES, "still object")
+    head = f"{'window':>6}  {'true':>6}  " + "  ".join(f"{p:>12}" for p in names)
+    rows = [f"{method}: object travel over the next second (mm), per probe (the person "
+            "replaced; last, the object held still)", head]  # fmt: skip
     for i, w in enumerate(result["windows"]):
-        cells = "  ".join(f"{result['predicted_mm'][p][i]:11.0f}" for p in PROBES)
+        cells = "  ".join(f"{c[i]:12.0f}" for c in columns)
         rows.append(f"{w:>6}  {result['true_mm'][i]:6.0f}  {cells}")
-    means = "  ".join(f"{result['predicted_mm'][p].mean():11.0f}" for p in PROBES)
+    means = "  ".join(f"{c.mean():12.0f}" for c in columns)
     rows.append(f"{'mean':>6}  {result['true_mm'].mean():6.0f}  {means}")
     return "\n".join(rows)
 

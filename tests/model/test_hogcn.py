@@ -66,14 +66,16 @@ def test_graph_convolution_is_the_einsum_over_both_partitions():
         assert torch.allclose(got, expected, atol=1e-5), (got - expected).abs().max()
 
 
+@pytest.mark.parametrize("input_norm", [False, True])
 @pytest.mark.parametrize("variant", list(Variant))
-def test_both_layouts_compute_the_same_function(U, variant):
+def test_both_layouts_compute_the_same_function(U, variant, input_norm):
     """Node-major (training's default) and channels-first (evaluation's and export's) layouts:
     the same outputs, the same gradients and the same batch-norm statistics, in training mode
     (batch statistics) and in evaluation mode (running ones). In float64, so that only a
     different function could differ by more than rounding."""
     torch.manual_seed(3)
-    first = HOGCN(HOGCNConfig(variant=variant, dropout=0.0), U).double().train()
+    config = HOGCNConfig(variant=variant, dropout=0.0, input_norm=input_norm)
+    first = HOGCN(config, U).double().train()
     second = copy.deepcopy(first)
     h, k = (x.double() for x in _inputs(6, seed=2)[:2])
     c = torch.tensor([0, 1, 2, 3, 4, 5])
@@ -88,7 +90,8 @@ def test_both_layouts_compute_the_same_function(U, variant):
         assert a.grad is not None and torch.allclose(a.grad, b.grad, atol=1e-9), name
     for (name, a), b in zip(first.named_buffers(), second.buffers(), strict=True):
         assert torch.allclose(a.double(), b.double(), atol=1e-10), name
-    moved = [m.num_batches_tracked.item() for m in first.modules() if isinstance(m, nn.BatchNorm2d)]
+    norms = (nn.BatchNorm1d, nn.BatchNorm2d)
+    moved = [m.num_batches_tracked.item() for m in first.modules() if isinstance(m, norms)]
     assert moved and set(moved) == {1}  # every norm saw the batch once, in both layouts
     first.eval()
     with torch.no_grad():
@@ -139,6 +142,36 @@ def test_velocity_residual_starts_from_constant_velocity(U):
     assert HOGCNConfig(velocity_residual=1).velocity_residual is True
     with pytest.raises(ValueError, match=r"velocity_residual must be true or false.*got 'yes'"):
         HOGCNConfig(velocity_residual="yes")
+
+
+def test_input_norm_standardises_each_channel_of_each_node(U):
+    """`input_norm`: the first layers of the human and the object branches see each input
+    channel of each node (position, velocity, offsets to the hands) at mean 0 and variance 1
+    over the batch's windows and frames, so that a velocity of a few centimetres a frame weighs
+    as much as a position; the model still exports to ONNX Runtime and matches eager PyTorch
+    there; off by default; a value other than true or false is named."""
+    from model.runtime import OnnxRunner
+
+    h, k, _ = _inputs(8)
+    c = torch.tensor([0, 1, 2, 3, 4, 5, 0, 3])
+    h = h + torch.linspace(0, 0.3, 10)[:, None] * 0.1  # velocities of 3 mm a frame
+    seen = {}
+    model = HOGCN(HOGCNConfig(input_norm=True), U).train()
+    hooks = [layer.register_forward_pre_hook(lambda m, i, name=name: seen.setdefault(name, i[0]))
+             for name, layer in (("human", model.human_branch[0].spatial), ("object", model.object_in))]  # fmt: skip
+    model(h, k, None, c, node_major=False)  # where the first layers run as modules
+    for hook in hooks:
+        hook.remove()
+    assert set(seen) == {"human", "object"}
+    for name, x in seen.items():  # (N, C, T, V)
+        assert x.shape[1] == {"human": 6, "object": 12}[name]
+        mean, var = x.mean((0, 2)), x.var((0, 2), unbiased=False)
+        torch.testing.assert_close(mean, torch.zeros_like(mean), atol=1e-5, rtol=0)
+        torch.testing.assert_close(var, torch.ones_like(var), atol=1e-3, rtol=0)
+    OnnxRunner(model.eval()).close()  # checks the export against eager PyTorch, or raises
+    assert HOGCNConfig().input_norm is False
+    with pytest.raises(ValueError, match=r"input_norm must be true or false.*got 'yes'"):
+        HOGCNConfig(input_norm="yes")
 
 
 def test_predictions_move_with_the_lab_frame(tmp_path, U):

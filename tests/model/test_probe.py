@@ -21,6 +21,8 @@ from model.probe import (
     neighbours,
     probe,
     probed_humans,
+    still_object,
+    still_object_table,
     transplant,
     transplanted,
 )
@@ -62,6 +64,13 @@ def test_a_method_that_ignores_the_person_is_unmoved(real_windows):
     assert np.all((r["true_mm"] > 400) & (r["true_mm"] < 470))
     for name in PROBES:
         np.testing.assert_array_equal(r["predicted_mm"][name], r["predicted_mm"]["observed"])
+    np.testing.assert_allclose(r["still_object_mm"], 0.0, atol=1e-3)  # it reads the object alone
+
+
+def test_a_method_that_ignores_the_object_is_unmoved_by_holding_it_still(real_windows):
+    r = probe(Predictor.load("basegcn"), real_windows, ["table1"] * 18)
+    np.testing.assert_allclose(r["still_object_mm"], r["predicted_mm"]["observed"], atol=1e-3)
+    assert r["predicted_mm"]["observed"].max() > 1.0  # it predicts the object from the person
 
 
 def test_the_command_prints_one_json_document():
@@ -75,6 +84,7 @@ def test_the_command_prints_one_json_document():
     assert doc["method"] == "hogcn" and set(take["predicted_mm"]) == set(PROBES)
     assert take["windows"] == list(range(10, 18))
     assert all(0 <= v < 2000 for k in PROBES for v in take["predicted_mm"][k])
+    assert len(take["still_object_mm"]) == 8
 
 
 @pytest.fixture(scope="module")
@@ -285,3 +295,44 @@ def test_the_command_prints_kinematics_and_refuses_a_folder_that_is_not_a_datase
     )  # fmt: skip
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert f"{tmp_path} is not a dataset: it has no manifest.json" in out.stderr
+
+
+def test_holding_the_object_still_takes_its_motion_from_the_prediction(table_pushes):
+    """Constant velocity reads the object alone: held still, it predicts no travel and errs by
+    more; BaseGCN, which sees no object, predicts the same either way."""
+    r = still_object(Predictor.load("constant-velocity"), table_pushes)
+    assert r["windows"] > 0 and r["true_mm"] > 100
+    assert r["observed"]["predicted_mm"] > 100 and r["still object"]["predicted_mm"] < 1e-3
+    assert r["still object"]["mpjpe_o_mm"] > r["observed"]["mpjpe_o_mm"]
+    b = still_object(Predictor.load("basegcn"), table_pushes)
+    assert b["windows"] == r["windows"]
+    assert b["still object"] == pytest.approx(b["observed"], abs=1e-3)
+    text = still_object_table(r, "constant-velocity")
+    assert f"{r['windows']} synthetic windows" in text and "still object" in text
+    with pytest.raises(ValueError, match=r"no window here has its object moving at 0\.3 m/s"):
+        still_object(Predictor.load("constant-velocity"), table_pushes, np.array([0]))
+
+
+def test_the_command_holds_the_test_splits_objects_still_or_says_why_not(table_push_dir, tmp_path):
+    """Three pushes of one table: the take-level split gives one to testing, whose moving windows
+    are probed. `table_push_dir`'s two takes both go to training: nothing to probe, said."""
+    from capture.synth.actions import Action
+    from capture.synth.actors import ACTORS
+    from capture.synth.synthesize import TakeSpec, Variation, synthesize_take, take_name
+    from capture.take import save, write_manifest
+
+    for i in range(3):
+        spec = TakeSpec(i, ACTORS[i], "table1", Action.PUSH_FORWARD)
+        save(synthesize_take(spec, 11, Variation()), tmp_path / take_name(spec))
+    write_manifest(tmp_path)
+    command = [sys.executable, "-m", "hogcn", "probe", "--json", "--still-object"]
+    out = subprocess.run([*command, str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)["still_object"]
+    assert r["windows"] > 0 and r["true_mm"] > 0
+    assert r["observed"]["mpjpe_o_mm"] > 0 and r["still object"]["mpjpe_o_mm"] > 0
+    out = subprocess.run(
+        [*command, str(table_push_dir)], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert f"--still-object: {table_push_dir}'s test split: no window here" in out.stderr
