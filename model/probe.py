@@ -27,8 +27,9 @@ person the real one's.
 `neighbours` asks what the method takes each real window for: the synthetic windows nearest
 to it in what the object head reads (HO-GCN variants), with their motion and travel.
 
-`still_object` asks the same of synthetic windows: how much a method's object prediction loses
-when the object's observed motion is taken from it (its keypoints held at frame K).
+`still_object` holds the object still in synthetic windows: how much a method's object
+prediction loses when the object's observed motion is taken from it (its keypoints held at
+frame K).
 
 `kinematic_matches` asks the data, with no method: how far the synthetic objects go that move
 as the real one does at frame K (what any method reading only the object's motion would learn
@@ -123,7 +124,7 @@ def still_object(predictor, synthetic: Windows, which: np.ndarray | None = None)
     objects = [synthetic.objects[i] for i in moving]
     inputs = {
         "observed": kp[:, :OBSERVED],
-        "still object": np.repeat(kp[:, K : K + 1], OBSERVED, 1),
+        "still_object": np.repeat(kp[:, K : K + 1], OBSERVED, 1),
     }
     out = {"windows": len(moving), "true_mm": float(_true_travel_mm(kp).mean())}
     for name, k in inputs.items():
@@ -139,9 +140,10 @@ def still_object_table(result: dict, method: str) -> str:
     rows = [f"{method}: {result['windows']} synthetic windows whose object moves at {STEADY_MPS} m/s "
             f"or more at frame K (true travel over the next second {result['true_mm']:.0f} mm)",
             f"{'object':<14} {'travel (mm)':>12} {'MPJPE-O (mm)':>13}"]  # fmt: skip
-    for name in ("observed", "still object"):
+    for name in ("observed", "still_object"):
         r = result[name]
-        rows.append(f"{name:<14} {r['predicted_mm']:12.0f} {r['mpjpe_o_mm']:13.1f}")
+        label = name.replace("_", " ")
+        rows.append(f"{label:<14} {r['predicted_mm']:12.0f} {r['mpjpe_o_mm']:13.1f}")
     return "\n".join(rows)
 
 

@@ -302,11 +302,11 @@ def test_holding_the_object_still_takes_its_motion_from_the_prediction(table_pus
     more; BaseGCN, which sees no object, predicts the same either way."""
     r = still_object(Predictor.load("constant-velocity"), table_pushes)
     assert r["windows"] > 0 and r["true_mm"] > 100
-    assert r["observed"]["predicted_mm"] > 100 and r["still object"]["predicted_mm"] < 1e-3
-    assert r["still object"]["mpjpe_o_mm"] > r["observed"]["mpjpe_o_mm"]
+    assert r["observed"]["predicted_mm"] > 100 and r["still_object"]["predicted_mm"] < 1e-3
+    assert r["still_object"]["mpjpe_o_mm"] > r["observed"]["mpjpe_o_mm"]
     b = still_object(Predictor.load("basegcn"), table_pushes)
     assert b["windows"] == r["windows"]
-    assert b["still object"] == pytest.approx(b["observed"], abs=1e-3)
+    assert b["still_object"] == pytest.approx(b["observed"], abs=1e-3)
     text = still_object_table(r, "constant-velocity")
     assert f"{r['windows']} synthetic windows" in text and "still object" in text
     with pytest.raises(ValueError, match=r"no window here has its object moving at 0\.3 m/s"):
@@ -330,7 +330,7 @@ def test_the_command_holds_the_test_splits_objects_still_or_says_why_not(table_p
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)["still_object"]
     assert r["windows"] > 0 and r["true_mm"] > 0
-    assert r["observed"]["mpjpe_o_mm"] > 0 and r["still object"]["mpjpe_o_mm"] > 0
+    assert r["observed"]["mpjpe_o_mm"] > 0 and r["still_object"]["mpjpe_o_mm"] > 0
     out = subprocess.run(
         [*command, str(table_push_dir)], capture_output=True, text=True, timeout=120
     )
