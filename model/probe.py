@@ -51,6 +51,12 @@ STEADY_MPS = 0.3  # windows whose object moves at least this fast at frame K
 TRANSPLANT_MAX_MPS = 0.6  # synthetic partners no faster than this at frame K
 
 
+def held_still(x: np.ndarray) -> np.ndarray:
+    """Frames (N, T, P, 3), observed or whole windows → the frame-K pose held over the
+    observed frames (N, 10, P, 3)."""
+    return np.repeat(x[:, K : K + 1], OBSERVED, 1)
+
+
 def probed_humans(human: np.ndarray, keypoints: np.ndarray) -> dict[str, np.ndarray]:
     """human (N, 10, 21, 3), keypoints (N, 10, 12, 3), observed frames → {probe: human}."""
     pose_K, hip = human[:, K : K + 1], human[:, :, HIP : HIP + 1]
@@ -65,7 +71,7 @@ def probed_humans(human: np.ndarray, keypoints: np.ndarray) -> dict[str, np.ndar
     return {
         "observed": human,
         "carried": pose_K + along,
-        "frozen": np.repeat(pose_K, OBSERVED, 1),
+        "frozen": held_still(human),
         "hip-locked": human - about_hip + along,
         "rigid-legs": rigid(LEGS),
         "rigid-upper": rigid(UPPER),
@@ -86,9 +92,14 @@ def _true_travel_mm(keypoints: np.ndarray) -> np.ndarray:
 
 def travel_mm(predictor, human, keypoints, objects) -> np.ndarray:
     """How far (mm) the method predicts the object's centre moves over the next second (N,)."""
-    p = predictor.predict(human, keypoints, objects)
+    return _predicted_travel_mm(predictor.predict(human, keypoints, objects), keypoints)
+
+
+def _predicted_travel_mm(prediction, keypoints: np.ndarray) -> np.ndarray:
+    """A prediction's object centre at the last future frame against the centre at frame K of
+    `keypoints` (observed frames, or whole windows): (N,) mm."""
     start = keypoints[:, K].mean(1)
-    return 1000 * np.linalg.norm(p.object_keypoints[:, -1].mean(1) - start, axis=-1)
+    return 1000 * np.linalg.norm(prediction.object_keypoints[:, -1].mean(1) - start, axis=-1)
 
 
 def probe(predictor, windows: dict[str, np.ndarray], objects: list[str]) -> dict:
@@ -103,7 +114,7 @@ def probe(predictor, windows: dict[str, np.ndarray], objects: list[str]) -> dict
     predicted = {
         name: travel_mm(predictor, hp, k, objects) for name, hp in probed_humans(h, k).items()
     }
-    still = travel_mm(predictor, h, np.repeat(k[:, K : K + 1], OBSERVED, 1), objects)
+    still = travel_mm(predictor, h, held_still(k), objects)
     return {"windows": idx.tolist(), "true_mm": true, "predicted_mm": predicted,
             "still_object_mm": still}  # fmt: skip
 
@@ -124,14 +135,14 @@ def still_object(predictor, synthetic: Windows, which: np.ndarray | None = None)
     objects = [synthetic.objects[i] for i in moving]
     inputs = {
         "observed": kp[:, :OBSERVED],
-        "still_object": np.repeat(kp[:, K : K + 1], OBSERVED, 1),
+        "still_object": held_still(kp),
     }
     out = {"windows": len(moving), "true_mm": float(_true_travel_mm(kp).mean())}
     for name, k in inputs.items():
         p = predictor.predict(human[:, :OBSERVED], k, objects)
-        travel = np.linalg.norm(p.object_keypoints[:, -1].mean(1) - kp[:, K].mean(1), axis=-1)
         error = np.linalg.norm(p.object_keypoints - kp[:, OBSERVED:], axis=-1).mean()
-        out[name] = {"predicted_mm": float(1000 * travel.mean()), "mpjpe_o_mm": float(1000 * error)}
+        out[name] = {"predicted_mm": float(_predicted_travel_mm(p, kp).mean()),
+                     "mpjpe_o_mm": float(1000 * error)}  # fmt: skip
     return out
 
 
