@@ -65,8 +65,9 @@ class HOGCNConfig:
     velocity_residual: bool = False
     # Each input channel of each node standardised by a batch norm before the first layers, as
     # ST-GCN's input normalisation does; without it a velocity (metres a frame, ~0.04) enters
-    # beside positions of ~1 m. Not in the bundled models (README, "Results").
-    input_norm: bool = False
+    # beside positions of ~1 m and the object's own motion barely counts (README, "Results").
+    # Checkpoints saved before it was the default load with it off (`load_checkpoint`).
+    input_norm: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "variant", Variant(self.variant))

@@ -28,6 +28,11 @@ class Method(StrEnum):
     def learned(self) -> bool:
         return self not in (Method.ZERO_VELOCITY, Method.CONSTANT_VELOCITY, Method.DAMPED_VELOCITY)
 
+    @property
+    def graph_network(self) -> bool:
+        """HO-GCN and its variants: one `HOGCN` class, configured by `HOGCNConfig`."""
+        return self in (Method.HOGCN, Method.HOGCN_NODESC, Method.BASEGCN, Method.HOGCN_ONEHOT)
+
 
 def parse_method(name: str) -> Method:
     try:
@@ -48,7 +53,7 @@ def build(
 ) -> tuple[nn.Module, dict]:
     """A fresh model and its configuration as a plain dict (what a checkpoint stores)."""
     config = dict(config or {})
-    if method in (Method.HOGCN, Method.HOGCN_NODESC, Method.BASEGCN, Method.HOGCN_ONEHOT):
+    if method.graph_network:
         from model.hogcn import HOGCN, HOGCNConfig
 
         cfg = _config(HOGCNConfig, method, config | {"variant": method.value})

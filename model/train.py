@@ -28,6 +28,7 @@ from model.runtime import Backend, OnnxRunner, TorchRunner, resolve
 
 LAMBDA_1, LAMBDA_2 = 1.0, 0.5
 CHECKPOINT_VERSION = 1
+GRAPH_NETWORKS = {m.value for m in Method if m.graph_network}
 VAL_BATCH = 256  # validation's batch size: no gradients to keep, so larger than training's
 
 
@@ -215,6 +216,10 @@ def load_checkpoint(path: str | Path) -> dict:
         raise ValueError(
             f"checkpoint {path} is not a version-{CHECKPOINT_VERSION} checkpoint of this project"
         )
+    config = doc.get("model_config")
+    if isinstance(config, dict) and doc.get("method") in GRAPH_NETWORKS:
+        # Saved before input normalisation became the default, and trained without it.
+        config.setdefault("input_norm", False)
     return doc
 
 

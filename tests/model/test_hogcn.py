@@ -149,7 +149,7 @@ def test_input_norm_standardises_each_channel_of_each_node(U):
     channel of each node (position, velocity, offsets to the hands) at mean 0 and variance 1
     over the batch's windows and frames, so that a velocity of a few centimetres a frame weighs
     as much as a position; the model still exports to ONNX Runtime and matches eager PyTorch
-    there; off by default; a value other than true or false is named."""
+    there; on by default; a value other than true or false is named."""
     from model.runtime import OnnxRunner
 
     h, k, _ = _inputs(8)
@@ -169,9 +169,31 @@ def test_input_norm_standardises_each_channel_of_each_node(U):
         torch.testing.assert_close(mean, torch.zeros_like(mean), atol=1e-5, rtol=0)
         torch.testing.assert_close(var, torch.ones_like(var), atol=1e-3, rtol=0)
     OnnxRunner(model.eval()).close()  # checks the export against eager PyTorch, or raises
-    assert HOGCNConfig().input_norm is False
+    assert HOGCNConfig().input_norm is True
     with pytest.raises(ValueError, match=r"input_norm must be true or false.*got 'yes'"):
         HOGCNConfig(input_norm="yes")
+
+
+@pytest.mark.parametrize("method", [Method.HOGCN, Method.BASEGCN])
+def test_checkpoints_from_before_input_norm_load_without_it(tmp_path, U, method):
+    """A checkpoint whose configuration predates `input_norm` (no such key) was trained without
+    it: `load_checkpoint` (which prediction and fine-tuning both read it through) gives it with
+    the option off, and the Predictor runs it as saved; a fresh model has it on."""
+    model, cfg = build(method, cache.load(), {"input_norm": False})
+    del cfg["input_norm"]
+    path = tmp_path / f"{method.value}.pt"
+    save_checkpoint(path, model=model, method=method, model_config=cfg,
+                    meta={"descriptor_hash": cache.load().hash})  # fmt: skip
+    assert load_checkpoint(path)["model_config"]["input_norm"] is False
+    p = Predictor.load(method, path, backend="torch")
+    assert p.model.config.input_norm is False and p.model.human_norm is None
+    h, k, _ = _inputs(2)
+    with torch.inference_mode():
+        torch.testing.assert_close(
+            p.model(h, k, None, torch.tensor([0, 4])),
+            model.eval()(h, k, None, torch.tensor([0, 4])),
+        )
+    assert build(method, cache.load())[0].config.input_norm is True
 
 
 def test_predictions_move_with_the_lab_frame(tmp_path, U):
