@@ -42,6 +42,7 @@ from capture.geometry import kabsch, kabsch_residual
 from capture.objects import instance_model, resolve_category
 from capture.skeleton import HIP, JOINT
 from capture.windows import OBSERVED, SAMPLE_S, K, Windows
+from model.metrics import errors
 
 PROBES = ("observed", "carried", "frozen", "hip-locked", "rigid-legs", "rigid-upper")
 LEGS = tuple(JOINT[f"{s}{j}"] for s in "LR" for j in ("Thigh", "Shin", "Foot", "Toe"))
@@ -140,9 +141,11 @@ def still_object(predictor, synthetic: Windows, which: np.ndarray | None = None)
     out = {"windows": len(moving), "true_mm": float(_true_travel_mm(kp).mean())}
     for name, k in inputs.items():
         p = predictor.predict(human[:, :OBSERVED], k, objects)
-        error = np.linalg.norm(p.object_keypoints - kp[:, OBSERVED:], axis=-1).mean()
+        error = errors(pred_human=p.human, pred_delta=p.delta, true_human=human[:, OBSERVED:],
+                       true_delta=synthetic.delta[moving], keypoints_K=kp[:, K],
+                       true_keypoints=kp[:, OBSERVED:])["mpjpe_o_mm"]  # fmt: skip
         out[name] = {"predicted_mm": float(_predicted_travel_mm(p, kp).mean()),
-                     "mpjpe_o_mm": float(1000 * error)}  # fmt: skip
+                     "mpjpe_o_mm": float(error.mean())}  # fmt: skip
     return out
 
 
