@@ -46,7 +46,8 @@ $(DATA)/manifest.json: | $(STAMP)
 data: $(DATA)/manifest.json
 
 # Reproduce the bundled checkpoints: every learned method with seed 0, and HO-GCN and w/o Desc
-# with seeds 1 and 2 too; each run stops early (patience 4), after 40 epochs or after 90 minutes.
+# with seeds 1 and 2 too; at a run's first early stop (patience 4) it goes back to its best epoch
+# with the learning rate times 0.3, and it ends at its second stop, after 40 epochs or after 90 minutes.
 LEARNED := hogcn hogcn-nodesc basegcn hogcn-onehot cte cahmp
 train: $(DATA)/manifest.json
 	for m in $(LEARNED); do $(BIN)/hogcn train --model $$m --data $(DATA) --out model/checkpoints/$$m.pt --seed 0 --max-minutes 90 || exit 1; done

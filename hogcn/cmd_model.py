@@ -34,9 +34,9 @@ def register(sub) -> None:
     t.add_argument("--max-epochs", type=int, default=40)
     t.add_argument("--patience", type=int, default=4)
     t.add_argument(
-        "--lr-drop", type=float, default=0.0, metavar="F",
+        "--lr-drop", type=float, default=0.3, metavar="F",
         help="at the first early stop, go back to the best epoch and go on at F × the learning "
-        "rate (default 0: stop)",
+        "rate until the next (default 0.3; 0: end at the first)",
     )  # fmt: skip
     t.add_argument(
         "--human-noise", type=float, default=0.0, metavar="M",

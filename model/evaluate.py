@@ -162,17 +162,26 @@ def real_table(preds: dict[Method, list[Predictor]], files: list[Path], doc: dic
                 take_names=tuple(f"real{i}" for i in range(len(parts))),
                 take_objects=tuple("table1" for _ in parts), take_actions=tuple("push" for _ in parts),
                 take_actors=tuple("actor5" for _ in parts))  # fmt: skip
-    lines = [f"**The paper's released take ({len(w)} windows, all; mean over 1 s, 95 % bootstrap CI)**", "",
-             "| Method | MPJPE-O (mm) | MPJPE-H (mm) | Trans. (mm) |", "|---|---|---|---|"]  # fmt: skip
+    lines = [f"**The paper's released take ({len(w)} windows, all; mean over 1 s, 95 % bootstrap CI; "
+             "seed 0, and every seed where there are more)**", "",
+             "| Method | MPJPE-O (mm) | MPJPE-H (mm) | Trans. (mm) | MPJPE-O, every seed (mm) | MPJPE-H, every seed (mm) |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
     doc["real"] = {}
     for m, ps in preds.items():
-        r = window_errors(ps[0], w)
-        cells = []
+        runs = [window_errors(p, w) for p in ps]
+        cells, entry = [], doc["real"].setdefault(m.value, {})
         for k in ("mpjpe_o_mm", "mpjpe_h_mm", "trans_mm"):
-            per_window = r[k].mean(1)
+            per_window = runs[0][k].mean(1)
             lo, hi = bootstrap_ci(per_window)
             cells.append(f"{per_window.mean():.1f} [{lo:.1f}, {hi:.1f}]")
-            doc["real"].setdefault(m.value, {})[k] = [float(per_window.mean()), lo, hi]
+            entry[k] = [float(per_window.mean()), lo, hi]
+        for k in ("mpjpe_o_mm", "mpjpe_h_mm"):
+            seeds = [float(r[k].mean()) for r in runs]
+            entry[k + "_seeds"] = seeds
+            cells.append(
+                ", ".join(f"{v:.1f}" for v in seeds)
+                + (f" ({_cell(seeds)})" if len(seeds) > 1 else "")
+            )
         lines.append(f"| {m.value} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

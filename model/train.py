@@ -40,7 +40,7 @@ class TrainConfig:
     patience: int = 4  # epochs without a better validation loss before stopping
     # 0: stop then. Else the first time, go back to the best weights, multiply the learning
     # rate by this and go on until `patience` epochs without a better one again.
-    lr_drop: float = 0.0
+    lr_drop: float = 0.3
     # Standard deviation (m) of Gaussian noise added to every observed joint in every frame of
     # a training batch (not validation): 0 leaves the inputs as they are. Not the paper's; a
     # test of whether the object head leans on fine cues of the synthetic people (README,

@@ -38,3 +38,31 @@ def test_tables_for_the_simple_baselines(data, tmp_path, paper_sample_path):
     zero = doc["tables"]["all windows"]["zero-velocity"]["mpjpe_o_mm"][0]["per_frame"]
     assert zero[0] <= zero[-1]
     assert len(doc["real"]["zero-velocity"]["mpjpe_o_mm"]) == 3  # mean and a 95 % interval
+
+
+def test_the_real_take_gives_every_seed(data, tmp_path, paper_sample_path):
+    """Seed 0 with its bootstrap interval, and beside it each seed's mean and their mean ± std."""
+    import shutil
+
+    from model.predictor import CHECKPOINTS
+
+    ckpts = tmp_path / "checkpoints"
+    ckpts.mkdir()
+    for name in ("hogcn.pt", "hogcn-seed1.pt"):
+        shutil.copy(CHECKPOINTS / name, ckpts / name)
+    out = tmp_path / "results"
+    r = subprocess.run(
+        [sys.executable, "-m", "hogcn", "eval", "--checkpoints", str(ckpts), "--data", str(data), "--out", str(out),
+         "--real", str(paper_sample_path), "--json"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    real = json.loads(r.stdout)["real"]
+    seeds = real["hogcn"]["mpjpe_o_mm_seeds"]
+    assert len(seeds) == 2 and seeds[0] == pytest.approx(real["hogcn"]["mpjpe_o_mm"][0])
+    assert seeds[0] != seeds[1]  # two trainings, two answers
+    assert len(real["zero-velocity"]["mpjpe_h_mm_seeds"]) == 1
+    md = (out / "results.md").read_text()
+    row = next(line for line in md.splitlines() if line.startswith("| hogcn |") and "[" in line)
+    a, b = seeds
+    assert f"{a:.1f}, {b:.1f} ({(a + b) / 2:.1f} ± {abs(a - b) / 2:.1f})" in row
