@@ -16,17 +16,22 @@ def data(tmp_path_factory):
     ).parent
 
 
+def run_eval(checkpoints, data, out, real) -> dict:
+    """`hogcn eval … --json` in a process of its own; its JSON document."""
+    r = subprocess.run(
+        [sys.executable, "-m", "hogcn", "eval", "--checkpoints", str(checkpoints), "--data", str(data),
+         "--out", str(out), "--real", str(real), "--json"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
 def test_tables_for_the_simple_baselines(data, tmp_path, paper_sample_path):
     empty = tmp_path / "checkpoints"
     empty.mkdir()
     out = tmp_path / "results"
-    r = subprocess.run(
-        [sys.executable, "-m", "hogcn", "eval", "--checkpoints", str(empty), "--data", str(data), "--out", str(out),
-         "--real", str(paper_sample_path), "--json"],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    doc = json.loads(r.stdout)
+    doc = run_eval(empty, data, out, paper_sample_path)
     assert set(doc["methods"]) == {"zero-velocity", "constant-velocity", "damped-velocity"}
     md = (out / "results.md").read_text()
     for heading in ("Table II: seen objects, at rest at K", "Table II: seen objects, all windows",
@@ -51,13 +56,7 @@ def test_the_real_take_gives_every_seed(data, tmp_path, paper_sample_path):
     for name in ("hogcn.pt", "hogcn-seed1.pt"):
         shutil.copy(CHECKPOINTS / name, ckpts / name)
     out = tmp_path / "results"
-    r = subprocess.run(
-        [sys.executable, "-m", "hogcn", "eval", "--checkpoints", str(ckpts), "--data", str(data), "--out", str(out),
-         "--real", str(paper_sample_path), "--json"],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    real = json.loads(r.stdout)["real"]
+    real = run_eval(ckpts, data, out, paper_sample_path)["real"]
     seeds = real["hogcn"]["mpjpe_o_mm_seeds"]
     assert len(seeds) == 2 and seeds[0] == pytest.approx(real["hogcn"]["mpjpe_o_mm"][0])
     assert seeds[0] != seeds[1]  # two trainings, two answers
