@@ -47,7 +47,8 @@ data: $(DATA)/manifest.json
 
 # Reproduce the bundled checkpoints: every learned method with seed 0, and HO-GCN, w/o Desc, C-TE
 # and CAHMP with seeds 1 and 2 too; at a run's first early stop (patience 4) it goes back to its best epoch
-# with the learning rate times 0.3, and it ends at its second stop, after 40 epochs or after 90 minutes.
+# with the learning rate times 0.3, and it ends at its second stop, after 40 epochs or after 90 minutes
+# (about 3 hours for all fourteen on 2 cores).
 LEARNED := hogcn hogcn-nodesc basegcn hogcn-onehot cte cahmp
 train: $(DATA)/manifest.json
 	for m in $(LEARNED); do $(BIN)/hogcn train --model $$m --data $(DATA) --out model/checkpoints/$$m.pt --seed 0 --max-minutes 90 || exit 1; done
