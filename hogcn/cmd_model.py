@@ -102,6 +102,11 @@ def register(sub) -> None:
         help="also predict this synthetic dataset's test windows whose object moves, with the "
         "object's observed keypoints held still (model.probe.still_object)",
     )  # fmt: skip
+    pr.add_argument(
+        "--windows", action="store_true",
+        help="also give every window of the take: the object's travel, its direction and the "
+        "error at 1 s, beside constant velocity (model.probe.window_by_window)",
+    )  # fmt: skip
     pr.add_argument("--json", action="store_true", help="print one JSON document")
     pr.set_defaults(run=probe)
 
@@ -190,6 +195,8 @@ def probe(args: argparse.Namespace) -> int:
         table,
         transplant,
         transplant_table,
+        window_by_window,
+        window_by_window_table,
     )
     from model.probe import probe as run
 
@@ -215,6 +222,13 @@ def probe(args: argparse.Namespace) -> int:
                                   "predicted_mm": {k: v.round(1).tolist() for k, v in r["predicted_mm"].items()},
                                   "still_object_mm": r["still_object_mm"].round(1).tolist()}  # fmt: skip
             texts.append(f"{name}\n{table(r, doc['method'])}")
+            if args.windows:
+                ww = window_by_window(predictor, w, [take.meta.object] * len(w["human"]))
+                doc["takes"][name]["window_by_window"] = {
+                    k: [None if np.isnan(x) else round(float(x), 1) for x in v]
+                    for k, v in ww.items()
+                }
+                texts.append(window_by_window_table(ww, doc["method"]))
             if synthetic is not None:
                 t = transplant(predictor, w, take.meta.object, synthetic)
                 doc["takes"][name]["transplant"] = t

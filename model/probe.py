@@ -31,6 +31,9 @@ to it in what the object head reads (HO-GCN variants), with their motion and tra
 prediction loses when the object's observed motion is taken from it (its keypoints held at
 frame K).
 
+`window_by_window` gives every window of the take as the method predicts it beside constant
+velocity: the object's travel, its direction and its error at 1 s.
+
 `kinematic_matches` asks the data, with no method: how far the synthetic objects go that move
 as the real one does at frame K (what any method reading only the object's motion would learn
 to predict from that data).
@@ -118,6 +121,58 @@ def probe(predictor, windows: dict[str, np.ndarray], objects: list[str]) -> dict
     still = travel_mm(predictor, h, held_still(k), objects)
     return {"windows": idx.tolist(), "true_mm": true, "predicted_mm": predicted,
             "still_object_mm": still}  # fmt: skip
+
+
+MIN_TRAVEL_MM = 10.0  # a direction is given only for travel at least this long
+
+
+def window_by_window(predictor, windows: dict[str, np.ndarray], objects: list[str]) -> dict:
+    """Every window of a take (`capture.windows.take_windows`, 20 frames): the object's speed
+    at frame K (m/s), its true and predicted travel over the next second (mm), the angle between
+    the predicted and the true horizontal displacement of its centre (degrees; NaN where either
+    is under `MIN_TRAVEL_MM`), and the object's error at 1 s (MPJPE-O at the last future frame,
+    mm) of the method and of constant velocity beside it."""
+    from model.methods import Method
+    from model.predictor import Predictor
+
+    human, kp = windows["human"], windows["keypoints"]
+    h, k = human[:, :OBSERVED], kp[:, :OBSERVED]
+    start = kp[:, K].mean(1)
+    true_step = kp[:, -1].mean(1) - start
+
+    def at_one_second(p) -> np.ndarray:
+        return errors(pred_human=p.human, pred_delta=p.delta, true_human=human[:, OBSERVED:],
+                      true_delta=windows["delta"], keypoints_K=kp[:, K],
+                      true_keypoints=kp[:, OBSERVED:])["mpjpe_o_mm"][:, -1]  # fmt: skip
+
+    p = predictor.predict(h, k, objects)
+    step = p.object_keypoints[:, -1].mean(1) - start
+    a, b = step[:, :2], true_step[:, :2]
+    norms = np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1)
+    cos = (a * b).sum(-1) / np.where(norms > 0, norms, 1.0)
+    angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    short = np.minimum(np.linalg.norm(step, axis=-1), np.linalg.norm(true_step, axis=-1))
+    angle[1000 * short < MIN_TRAVEL_MM] = np.nan
+    baseline = Predictor.load(Method.CONSTANT_VELOCITY).predict(h, k, objects)
+    return {"speed_mps": _speed_at_k(kp), "true_mm": _true_travel_mm(kp),
+            "predicted_mm": _predicted_travel_mm(p, kp), "angle_deg": angle,
+            "error_1s_mm": at_one_second(p),
+            "constant_velocity_1s_mm": at_one_second(baseline)}  # fmt: skip
+
+
+def window_by_window_table(result: dict, method: str) -> str:
+    """`window_by_window` as plain text."""
+    rows = [f"{method}, window by window: the object's speed at frame K (m/s), its travel over the "
+            "next second, true and predicted (mm), the predicted direction against the true one "
+            "(degrees), and the error at 1 s (mm) of the method and of constant velocity",
+            f"{'window':>6} {'speed':>6} {'true':>6} {'pred':>6} {'angle':>6} {'error':>7} "
+            f"{'const.v':>7}"]  # fmt: skip
+    for i in range(len(result["true_mm"])):
+        angle = result["angle_deg"][i]
+        rows.append(f"{i:>6} {result['speed_mps'][i]:6.2f} {result['true_mm'][i]:6.0f} "
+                    f"{result['predicted_mm'][i]:6.0f} {'-' if np.isnan(angle) else f'{angle:.0f}':>6} "
+                    f"{result['error_1s_mm'][i]:7.0f} {result['constant_velocity_1s_mm'][i]:7.0f}")  # fmt: skip
+    return "\n".join(rows)
 
 
 def still_object(predictor, synthetic: Windows, which: np.ndarray | None = None) -> dict:

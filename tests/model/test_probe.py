@@ -25,6 +25,7 @@ from model.probe import (
     still_object_table,
     transplant,
     transplanted,
+    window_by_window,
 )
 
 
@@ -85,6 +86,41 @@ def test_the_command_prints_one_json_document():
     assert take["windows"] == list(range(10, 18))
     assert all(0 <= v < 2000 for k in PROBES for v in take["predicted_mm"][k])
     assert len(take["still_object_mm"]) == 8
+
+
+def test_window_by_window_puts_the_method_beside_constant_velocity(real_windows):
+    cv = window_by_window(Predictor.load("constant-velocity"), real_windows, ["table1"] * 18)
+    np.testing.assert_allclose(cv["error_1s_mm"], cv["constant_velocity_1s_mm"])
+    # At rest at frame K (windows 0-6) constant velocity predicts no travel: no direction, and
+    # its error at 1 s is how far the table truly goes.
+    assert np.all(cv["predicted_mm"][:7] < 1.0) and np.all(np.isnan(cv["angle_deg"][:7]))
+    np.testing.assert_allclose(cv["error_1s_mm"][:7], cv["true_mm"][:7], rtol=0.05)
+    # Pushed steadily (windows 10-17), the table keeps its heading.
+    assert np.all(cv["angle_deg"][10:] < 15)
+    hogcn = window_by_window(Predictor.load("hogcn"), real_windows, ["table1"] * 18)
+    np.testing.assert_array_equal(hogcn["true_mm"], cv["true_mm"])
+    np.testing.assert_allclose(hogcn["constant_velocity_1s_mm"], cv["error_1s_mm"])
+    steady = probe(Predictor.load("hogcn"), real_windows, ["table1"] * 18)
+    np.testing.assert_allclose(
+        hogcn["predicted_mm"][steady["windows"]], steady["predicted_mm"]["observed"], rtol=1e-5
+    )
+    # Where HO-GCN anticipates the push (windows 5 and 6) it beats constant velocity at 1 s.
+    assert np.all(hogcn["error_1s_mm"][5:7] < cv["error_1s_mm"][5:7])
+    assert np.all(hogcn["error_1s_mm"] >= 0) and not np.allclose(
+        hogcn["error_1s_mm"], cv["error_1s_mm"]
+    )
+
+
+def test_the_command_prints_every_window():
+    out = subprocess.run(
+        [sys.executable, "-m", "hogcn", "probe", "--method", "constant-velocity", "--windows", "--json"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    (take,) = json.loads(out.stdout)["takes"].values()
+    rows = take["window_by_window"]
+    assert all(len(v) == 18 for v in rows.values())
+    assert rows["angle_deg"][0] is None and rows["angle_deg"][-1] is not None  # JSON has no NaN
 
 
 @pytest.fixture(scope="module")
