@@ -147,16 +147,15 @@ def window_by_window(predictor, windows: dict[str, np.ndarray], objects: list[st
 
     p = predictor.predict(h, k, objects)
     step = p.object_keypoints[:, -1].mean(1) - start
+    true_mm, predicted_mm = (1000 * np.linalg.norm(x, axis=-1) for x in (true_step, step))
     a, b = step[:, :2], true_step[:, :2]
     norms = np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1)
     cos = (a * b).sum(-1) / np.where(norms > 0, norms, 1.0)
     angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-    short = np.minimum(np.linalg.norm(step, axis=-1), np.linalg.norm(true_step, axis=-1))
-    angle[1000 * short < MIN_TRAVEL_MM] = np.nan
+    angle[np.minimum(true_mm, predicted_mm) < MIN_TRAVEL_MM] = np.nan
     baseline = Predictor.load(Method.CONSTANT_VELOCITY).predict(h, k, objects)
-    return {"speed_mps": _speed_at_k(kp), "true_mm": _true_travel_mm(kp),
-            "predicted_mm": _predicted_travel_mm(p, kp), "angle_deg": angle,
-            "error_1s_mm": at_one_second(p),
+    return {"speed_mps": _speed_at_k(kp), "true_mm": true_mm, "predicted_mm": predicted_mm,
+            "angle_deg": angle, "error_1s_mm": at_one_second(p),
             "constant_velocity_1s_mm": at_one_second(baseline)}  # fmt: skip
 
 
