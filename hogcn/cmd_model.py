@@ -216,14 +216,15 @@ def probe(args: argparse.Namespace) -> int:
     for f in files:
         for i, take in enumerate(import_paper(f)):
             w = take_windows(take)
-            r = run(predictor, w, [take.meta.object] * len(w["human"]))
+            objects = [take.meta.object] * len(w["human"])
+            r = run(predictor, w, objects)
             name = f"{Path(f).name}#{i}"
             doc["takes"][name] = {"windows": r["windows"], "true_mm": r["true_mm"].round(1).tolist(),
                                   "predicted_mm": {k: v.round(1).tolist() for k, v in r["predicted_mm"].items()},
                                   "still_object_mm": r["still_object_mm"].round(1).tolist()}  # fmt: skip
             texts.append(f"{name}\n{table(r, doc['method'])}")
             if args.windows:
-                ww = window_by_window(predictor, w, [take.meta.object] * len(w["human"]))
+                ww = window_by_window(predictor, w, objects)
                 doc["takes"][name]["window_by_window"] = {
                     k: [None if np.isnan(x) else round(float(x), 1) for x in v]
                     for k, v in ww.items()

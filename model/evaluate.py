@@ -13,7 +13,7 @@ import numpy as np
 
 from capture.windows import OBSERVED, Split, SplitMode, Windows, load_windows, split_windows
 from model.methods import Method
-from model.metrics import bootstrap_ci, errors, summarize
+from model.metrics import bootstrap_ci, prediction_errors, summarize
 from model.predictor import Predictor
 
 METRICS = {"trans_mm": "Trans. Err. (mm)", "rot_mrad": "Rot. Err. (10⁻³ rad)",
@@ -43,9 +43,7 @@ def window_errors(predictor: Predictor, w: Windows, batch: int = 512) -> dict[st
     for s in range(0, len(w), batch):
         sl = slice(s, s + batch)
         p = predictor.predict(w.human[sl, :OBSERVED], w.keypoints[sl, :OBSERVED], w.objects[sl])
-        parts.append(errors(pred_human=p.human, pred_delta=p.delta, true_human=w.human[sl, OBSERVED:],
-                            true_delta=w.delta[sl], keypoints_K=w.keypoints[sl, OBSERVED - 1],
-                            true_keypoints=w.keypoints[sl, OBSERVED:]))  # fmt: skip
+        parts.append(prediction_errors(p, w.human[sl], w.keypoints[sl], w.delta[sl]))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 

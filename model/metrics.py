@@ -19,6 +19,7 @@ Shape:
 import numpy as np
 
 from capture.geometry import apply_delta, axis_angle_to_matrix, geodesic_distance
+from capture.windows import OBSERVED
 
 MM_PER_M = 1e3
 MRAD_PER_RAD = 1e3
@@ -67,6 +68,18 @@ def errors(
         "mpjpe_o_mm": mpjpe_o * MM_PER_M,
         "mpjpe_h_mm": mpjpe_h * MM_PER_M,
     }
+
+
+def prediction_errors(
+    prediction, human: np.ndarray, keypoints: np.ndarray, delta: np.ndarray
+) -> dict[str, np.ndarray]:
+    """`errors` of a prediction (`.human`, `.delta`, as `Predictor.predict` returns) against
+    whole windows: human (N, 20, 21, 3) and keypoints (N, 20, 12, 3), whose first `OBSERVED`
+    frames were observed, and the true delta (N, 10, 6)."""
+    return errors(pred_human=prediction.human, pred_delta=prediction.delta,
+                  true_human=human[:, OBSERVED:], true_delta=delta,
+                  keypoints_K=keypoints[:, OBSERVED - 1],
+                  true_keypoints=keypoints[:, OBSERVED:])  # fmt: skip
 
 
 def summarize(err: np.ndarray) -> dict[str, float | list[float]]:

@@ -45,7 +45,7 @@ from capture.geometry import kabsch, kabsch_residual
 from capture.objects import instance_model, resolve_category
 from capture.skeleton import HIP, JOINT
 from capture.windows import OBSERVED, SAMPLE_S, K, Windows
-from model.metrics import errors
+from model.metrics import prediction_errors
 
 PROBES = ("observed", "carried", "frozen", "hip-locked", "rigid-legs", "rigid-upper")
 LEGS = tuple(JOINT[f"{s}{j}"] for s in "LR" for j in ("Thigh", "Shin", "Foot", "Toe"))
@@ -141,9 +141,7 @@ def window_by_window(predictor, windows: dict[str, np.ndarray], objects: list[st
     true_step = kp[:, -1].mean(1) - start
 
     def at_one_second(p) -> np.ndarray:
-        return errors(pred_human=p.human, pred_delta=p.delta, true_human=human[:, OBSERVED:],
-                      true_delta=windows["delta"], keypoints_K=kp[:, K],
-                      true_keypoints=kp[:, OBSERVED:])["mpjpe_o_mm"][:, -1]  # fmt: skip
+        return prediction_errors(p, human, kp, windows["delta"])["mpjpe_o_mm"][:, -1]
 
     p = predictor.predict(h, k, objects)
     step = p.object_keypoints[:, -1].mean(1) - start
@@ -195,9 +193,7 @@ def still_object(predictor, synthetic: Windows, which: np.ndarray | None = None)
     out = {"windows": len(moving), "true_mm": float(_true_travel_mm(kp).mean())}
     for name, k in inputs.items():
         p = predictor.predict(human[:, :OBSERVED], k, objects)
-        error = errors(pred_human=p.human, pred_delta=p.delta, true_human=human[:, OBSERVED:],
-                       true_delta=synthetic.delta[moving], keypoints_K=kp[:, K],
-                       true_keypoints=kp[:, OBSERVED:])["mpjpe_o_mm"]  # fmt: skip
+        error = prediction_errors(p, human, kp, synthetic.delta[moving])["mpjpe_o_mm"]
         out[name] = {"predicted_mm": float(_predicted_travel_mm(p, kp).mean()),
                      "mpjpe_o_mm": float(error.mean())}  # fmt: skip
     return out

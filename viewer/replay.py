@@ -15,7 +15,7 @@ import numpy as np
 
 from capture.windows import OBSERVED, take_windows
 from model.methods import Method
-from model.metrics import errors
+from model.metrics import prediction_errors
 from model.predictor import CHECKPOINTS, Predictor
 from viewer.scene import Drawing, Frames, follow, layer_toggles, make_server
 
@@ -111,9 +111,7 @@ class Replay:
             pred = p.predict(
                 w["human"][:, :OBSERVED], w["keypoints"][:, :OBSERVED], [obj] * len(w["human"])
             )
-            err = errors(pred_human=pred.human, pred_delta=pred.delta, true_human=w["human"][:, OBSERVED:],
-                         true_delta=w["delta"], keypoints_K=w["keypoints"][:, OBSERVED - 1],
-                         true_keypoints=w["keypoints"][:, OBSERVED:])  # fmt: skip
+            err = prediction_errors(pred, w["human"], w["keypoints"], w["delta"])
             self.cache[key] = {"windows": w, "pred": pred, "errors": err, "object": obj}
         return self.cache[key]
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from capture.geometry import apply_delta, axis_angle_to_matrix, matrix_to_axis_angle
-from model.metrics import METRICS, bootstrap_ci, errors, summarize
+from model.metrics import METRICS, bootstrap_ci, errors, prediction_errors, summarize
 
 N = 4
 
@@ -21,6 +21,24 @@ def truth(seed: int = 0) -> dict[str, np.ndarray]:
         "keypoints_K": keypoints_K,
         "true_keypoints": apply_delta(keypoints_K[:, None], delta),
     }
+
+
+def test_prediction_errors_split_whole_windows_at_frame_K():
+    """`prediction_errors` reads the observed frames' last as frame K and the rest as the truth."""
+    from types import SimpleNamespace
+
+    t, rng = truth(), np.random.default_rng(1)
+    observed_h, observed_k = (
+        rng.normal(0.0, 0.5, (N, 9, 21, 3)),
+        rng.normal(0.0, 0.4, (N, 9, 12, 3)),
+    )
+    human = np.concatenate([observed_h, np.full((N, 1, 21, 3), 0.1), t["true_human"]], 1)
+    keypoints = np.concatenate([observed_k, t["keypoints_K"][:, None], t["true_keypoints"]], 1)
+    pred = SimpleNamespace(human=t["true_human"] + 0.01, delta=t["true_delta"])
+    got = prediction_errors(pred, human, keypoints, t["true_delta"])
+    want = errors(pred_human=pred.human, pred_delta=pred.delta, **t)
+    for name in METRICS:
+        np.testing.assert_array_equal(got[name], want[name])
 
 
 def test_identical_prediction_gives_zeros():
