@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from capture import geometry as g
+from capture.objects import resolve_category
 from capture.take import CACHE_PREFIX, MANIFEST, Take, load, read_manifest, take_files
 
 WINDOW_S, STEP_S, SAMPLE_S = 2.0, 0.1, 0.1
@@ -82,6 +83,12 @@ class Windows:
     @property
     def actions(self) -> np.ndarray:
         return np.asarray(self.take_actions)[self.take]
+
+    @property
+    def categories(self) -> np.ndarray:
+        """Each window's object category (`Category` values), from its take's object."""
+        per_take = [resolve_category(o).value for o in self.take_objects]
+        return np.asarray(per_take)[self.take]
 
     def subset(self, index: np.ndarray) -> "Windows":
         per_window = {"human", "keypoints", "delta", "moving", "at_rest", "take", "start_s"}

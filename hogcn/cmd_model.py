@@ -47,6 +47,11 @@ def register(sub) -> None:
         help="share of training windows whose observed person is their frame-K pose carried "
         "along the object's path, skipped by the human loss (default 0)",
     )  # fmt: skip
+    t.add_argument(
+        "--hold-out", default="", metavar="CATEGORY",
+        help="keep this category's windows out of training and validation, for `hogcn eval "
+        "--hold-out` (default: none)",
+    )  # fmt: skip
     t.add_argument("--max-minutes", type=float, default=60.0)
     t.add_argument("--json", action="store_true", help="print one JSON document")
     t.set_defaults(run=train)
@@ -71,6 +76,11 @@ def register(sub) -> None:
         default=None,
         help="BVH takes without object (default: the CMU capture in shared/)",
     )
+    e.add_argument(
+        "--hold-out", default=None, metavar="CATEGORY",
+        help="instead: every method on this category's windows, with checkpoints trained by "
+        "`hogcn train --hold-out CATEGORY` (model.evaluate.evaluate_hold_out)",
+    )  # fmt: skip
     e.add_argument("--json", action="store_true", help="print one JSON document")
     e.set_defaults(run=evaluate)
 
@@ -120,7 +130,7 @@ def train(args: argparse.Namespace) -> int:
     config = TrainConfig(seed=args.seed, device=args.device, max_epochs=args.max_epochs, patience=args.patience,
                          max_minutes=args.max_minutes, lr=args.lr, split=args.split,
                          lr_drop=args.lr_drop, human_noise=args.human_noise,
-                         carry_person=args.carry_person)  # fmt: skip
+                         carry_person=args.carry_person, hold_out=args.hold_out)  # fmt: skip
     result = run(
         parse_method(args.model),
         args.data,
@@ -168,7 +178,12 @@ def evaluate(args: argparse.Namespace) -> int:
     from hogcn.cli import emit
     from hogcn.cmd_data import _default_real
     from model.evaluate import evaluate as run
+    from model.evaluate import evaluate_hold_out
 
+    if args.hold_out is not None:
+        doc = evaluate_hold_out(args.checkpoints, args.data, args.out, args.hold_out)
+        emit(doc, as_json=args.json, text=Path(doc["markdown"]).read_text())
+        return 0
     real = args.real if args.real is not None else _default_real()
     human_only = args.human_only if args.human_only is not None else _default_real("*.bvh")
     doc = run(args.checkpoints, args.data, args.out, real=real, human_only=human_only)

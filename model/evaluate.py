@@ -1,6 +1,7 @@
 """`hogcn eval`: every method on the seen-test and unseen sets, as the paper's Tables II and III,
 on the paper's protocol (object at rest at frame K) and on all windows, plus per action and per
-object, and on the released real take beside the simple baselines.
+object, and on the released real take beside the simple baselines; with `--hold-out`, on a
+whole category the learned methods were trained without (`evaluate_hold_out`).
 
 Results of several seeds of one method (checkpoints `<method>.pt`, `<method>-seed<S>.pt`) are
 given as mean ± std over the seeds.
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from capture.objects import resolve_category
 from capture.windows import OBSERVED, Split, SplitMode, Windows, load_windows, split_windows
 from model.methods import Method
 from model.metrics import bootstrap_ci, prediction_errors, summarize
@@ -142,6 +144,60 @@ def evaluate(
         md += [real_table(preds, real, doc), ""]
     if human_only:
         md += [human_only_table(preds, human_only, doc), ""]
+    (out / "results.md").write_text("\n".join(md) + "\n")
+    (out / "results.json").write_text(json.dumps(doc, indent=1))
+    doc["markdown"] = str(out / "results.md")
+    return doc
+
+
+def evaluate_hold_out(
+    checkpoints: str | Path, data: str | Path, out: str | Path, category: str
+) -> dict:
+    """`hogcn eval --hold-out CATEGORY`: every method on all windows of a category that the
+    learned ones never saw (trained with `TrainConfig.hold_out`), beside the seen test windows
+    of the other categories, at rest at K and on all windows, and per action on the category.
+    Not the paper's protocol: its unseen objects are instances of seen categories."""
+    checkpoints, out = Path(checkpoints), Path(out)
+    category = resolve_category(category).value
+    preds = predictors(checkpoints)
+    for m, ps in preds.items():
+        for p in ps:
+            if m.learned and p.info.get("hold_out") != category:
+                raise ValueError(
+                    f"checkpoint {p.info['checkpoint']} was trained with hold_out="
+                    f"{p.info.get('hold_out')!r}, not {category!r}: it has seen that category"
+                )
+    w = load_windows(data)
+    held = w.categories == category
+    if not held.any():
+        raise ValueError(f"dataset {data} has no windows of category {category!r}")
+    others = (split_windows(w, SplitMode.TAKE) == Split.TEST) & ~held
+    out.mkdir(parents=True, exist_ok=True)
+    groups = {
+        f"{category}, at rest ({(held & w.at_rest).sum()})": held & w.at_rest,
+        f"{category}, all ({held.sum()})": held,
+        f"other categories' test, at rest ({(others & w.at_rest).sum()})": others & w.at_rest,
+        f"other categories' test, all ({others.sum()})": others,
+    }
+    results = {m: {g: [window_errors(p, w.subset(np.flatnonzero(mask)))
+                       for p in ps] for g, mask in groups.items()} for m, ps in preds.items()}  # fmt: skip
+    seeds = ", ".join(f"{m.value} {len(p)}" for m, p in preds.items())
+    md = ["# Evaluation on a held-out category", "",
+          f"Dataset `{data}`; checkpoints `{checkpoints}`, trained without any window of "
+          f"{category}; seeds per method: {seeds}", "",
+          table_means(results, f"{category}, never trained or validated on, beside the other "
+                      "categories' test windows: mean over 1 s", list(groups)), ""]  # fmt: skip
+    rest = w.subset(np.flatnonzero(held & w.at_rest))
+    actions = sorted(set(rest.actions))
+    by_action = {m: {a: [window_errors(p, rest.subset(np.flatnonzero(rest.actions == a)))
+                         for p in ps] for a in actions} for m, ps in preds.items()}  # fmt: skip
+    md += [table_means(by_action, f"{category} per action, at rest at K", actions), ""]
+    doc = {
+        "hold_out": category,
+        "methods": {m.value: len(p) for m, p in preds.items()},
+        "tables": {g: {m.value: {k: [float(r[k].mean()) for r in results[m][g]] for k in METRICS}
+                       for m in preds} for g in groups},
+    }  # fmt: skip
     (out / "results.md").write_text("\n".join(md) + "\n")
     (out / "results.json").write_text(json.dumps(doc, indent=1))
     doc["markdown"] = str(out / "results.md")

@@ -121,7 +121,8 @@ class Predictor:
         run = runner(model, backend, threads)
         info = {"name": method.value, "checkpoint": str(path), "epoch": doc.get("epoch"),
                 "data_hash": doc.get("data_hash"), "descriptor_hash": doc.get("descriptor_hash"),
-                "val_metrics": doc.get("val_metrics"), "backend": run.backend.value}  # fmt: skip
+                "val_metrics": doc.get("val_metrics"), "backend": run.backend.value,
+                "hold_out": (doc.get("train_config") or {}).get("hold_out", "")}  # fmt: skip
         return cls(method, model, info, run)
 
     @torch.inference_mode()

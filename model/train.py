@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from capture.objects import Category
 from capture.windows import MANIFEST, Split, SplitMode, load_windows, split_windows
 from descriptors import cache
 from model.geometry import apply_delta
@@ -57,6 +58,11 @@ class TrainConfig:
     device: str = "auto"
     threads: int = 0  # torch threads; 0 leaves torch's default
     split: str = "take"  # take (the project's default) or window (the paper's)
+    # A category (`Category` value) whose windows stay out of training and validation, so that
+    # `hogcn eval --hold-out` can test on a category the model has never seen; "" keeps all.
+    # Not the paper's protocol: a test of whether the physics in U carries to a new category
+    # (README, "Results").
+    hold_out: str = ""
 
     def __post_init__(self) -> None:
         if not (0 < self.lr < 1):
@@ -77,6 +83,12 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.lr_drop must be in [0, 1), got {self.lr_drop!r}")
         if self.split not in ("take", "window"):
             raise ValueError(f"TrainConfig.split must be take or window, got {self.split!r}")
+        object.__setattr__(self, "hold_out", str(self.hold_out))  # a plain str in checkpoints
+        if self.hold_out and self.hold_out not in {c.value for c in Category}:
+            raise ValueError(
+                f"TrainConfig.hold_out must be a category ({', '.join(c.value for c in Category)}) "
+                f"or empty, got {self.hold_out!r}"
+            )
         if self.device not in ("auto", "cpu", "cuda"):
             raise ValueError(f"TrainConfig.device must be auto, cpu or cuda, got {self.device!r}")
 
@@ -250,6 +262,8 @@ def train(
     descriptors = cache.load()
     windows = load_windows(data_dir)
     splits = split_windows(windows, SplitMode(config.split))
+    if config.hold_out:  # its windows in no split that training sees
+        splits = np.where(windows.categories == config.hold_out, None, splits)
     n_train, n_val = int((splits == Split.TRAIN).sum()), int((splits == Split.VAL).sum())
     if n_train == 0 or n_val == 0:
         raise ValueError(
@@ -309,6 +323,7 @@ def train(
             doc["method"] == method.value
             and doc.get("data_hash") == meta["data_hash"]
             and doc.get("init") == meta.get("init")
+            and doc.get("train_config", {}).get("hold_out", "") == config.hold_out
         ):
             resumed = True
             model.load_state_dict(doc["state_dict"])

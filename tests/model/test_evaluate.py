@@ -65,3 +65,59 @@ def test_the_real_take_gives_every_seed(data, tmp_path, paper_sample_path):
     row = next(line for line in md.splitlines() if line.startswith("| hogcn |") and "[" in line)
     a, b = seeds
     assert f"{a:.1f}, {b:.1f} ({(a + b) / 2:.1f} ± {abs(a - b) / 2:.1f})" in row
+
+
+def test_a_held_out_category_stays_out_of_training_and_is_evaluated_alone(data, tmp_path):
+    """`hogcn train --hold-out C` trains on no window of C; `hogcn eval --hold-out C` gives every
+    method on all of C's windows beside the other categories' test windows, and refuses a
+    checkpoint that has seen C."""
+    import shutil
+
+    import numpy as np
+
+    from capture.windows import Split, SplitMode, load_windows, split_windows
+    from model.methods import Method
+    from model.predictor import CHECKPOINTS
+    from model.train import TrainConfig, load_checkpoint, train
+
+    w = load_windows(data)
+    category = max(set(w.categories) - {"chair"}, key=lambda c: (w.categories == c).sum())
+    held = w.categories == category
+    ckpts = tmp_path / "held"
+    small = {"human_channels": 8, "object_channels": 8, "fusion_channels": 8, "head_channels": 8}
+    config = TrainConfig(max_epochs=1, split="window", hold_out=category)
+    summary = train(Method.HOGCN, data, ckpts / "hogcn.pt", config, model_config=small,
+                    progress=False)  # fmt: skip
+    splits = split_windows(w, SplitMode.WINDOW)
+    assert summary["train_windows"] == ((splits == Split.TRAIN) & ~held).sum()
+    assert summary["val_windows"] == ((splits == Split.VAL) & ~held).sum()
+    assert load_checkpoint(ckpts / "hogcn.pt")["train_config"]["hold_out"] == category
+
+    r = subprocess.run(
+        [sys.executable, "-m", "hogcn", "eval", "--checkpoints", str(ckpts), "--data", str(data),
+         "--out", str(tmp_path / "results"), "--hold-out", category, "--json"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["hold_out"] == category and doc["methods"]["hogcn"] == 1
+    groups = set(doc["tables"])
+    assert f"{category}, at rest ({(held & w.at_rest).sum()})" in groups
+    assert f"{category}, all ({held.sum()})" in groups and len(groups) == 4
+    for group in groups:
+        errors = doc["tables"][group]["hogcn"]["mpjpe_o_mm"]
+        assert len(errors) == 1 and np.isfinite(errors[0]) and errors[0] > 0
+    md = (tmp_path / "results" / "results.md").read_text()
+    assert f"{category} per action, at rest at K" in md and "| MPJPE-O (mm) | hogcn |" in md
+
+    seen = tmp_path / "seen"
+    seen.mkdir()
+    shutil.copy(CHECKPOINTS / "hogcn.pt", seen / "hogcn.pt")
+    from model.evaluate import evaluate_hold_out
+
+    with pytest.raises(ValueError, match=f"hold_out='', not '{category}': it has seen"):
+        evaluate_hold_out(seen, data, tmp_path / "x", category)
+    with pytest.raises(ValueError, match="got 'sofa'"):
+        TrainConfig(hold_out="sofa")
+    with pytest.raises(ValueError, match="'sofa' is neither an instance id"):
+        evaluate_hold_out(ckpts, data, tmp_path / "x", "sofa")
