@@ -173,8 +173,9 @@ def evaluate_hold_out(
         raise ValueError(f"dataset {data} has no windows of category {category!r}")
     others = (split_windows(w, SplitMode.TAKE) == Split.TEST) & ~held
     out.mkdir(parents=True, exist_ok=True)
+    at_rest = f"{category}, at rest ({(held & w.at_rest).sum()})"
     groups = {
-        f"{category}, at rest ({(held & w.at_rest).sum()})": held & w.at_rest,
+        at_rest: held & w.at_rest,
         f"{category}, all ({held.sum()})": held,
         f"other categories' test, at rest ({(others & w.at_rest).sum()})": others & w.at_rest,
         f"other categories' test, all ({others.sum()})": others,
@@ -187,10 +188,10 @@ def evaluate_hold_out(
           f"{category}; seeds per method: {seeds}", "",
           table_means(results, f"{category}, never trained or validated on, beside the other "
                       "categories' test windows: mean over 1 s", list(groups)), ""]  # fmt: skip
-    rest = w.subset(np.flatnonzero(held & w.at_rest))
-    actions = sorted(set(rest.actions))
-    by_action = {m: {a: [window_errors(p, rest.subset(np.flatnonzero(rest.actions == a)))
-                         for p in ps] for a in actions} for m, ps in preds.items()}  # fmt: skip
+    rest_actions = w.actions[groups[at_rest]]  # the rows of that group's errors
+    actions = sorted(set(rest_actions))
+    by_action = {m: {a: [{k: v[rest_actions == a] for k, v in r.items()} for r in runs[at_rest]]
+                     for a in actions} for m, runs in results.items()}  # fmt: skip
     md += [table_means(by_action, f"{category} per action, at rest at K", actions), ""]
     doc = {
         "hold_out": category,
