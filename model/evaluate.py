@@ -144,10 +144,7 @@ def evaluate(
         md += [real_table(preds, real, doc), ""]
     if human_only:
         md += [human_only_table(preds, human_only, doc), ""]
-    (out / "results.md").write_text("\n".join(md) + "\n")
-    (out / "results.json").write_text(json.dumps(doc, indent=1))
-    doc["markdown"] = str(out / "results.md")
-    return doc
+    return _written(out, md, doc)
 
 
 def evaluate_hold_out(
@@ -199,6 +196,11 @@ def evaluate_hold_out(
         "tables": {g: {m.value: {k: [float(r[k].mean()) for r in results[m][g]] for k in METRICS}
                        for m in preds} for g in groups},
     }  # fmt: skip
+    return _written(out, md, doc)
+
+
+def _written(out: Path, md: list[str], doc: dict) -> dict:
+    """`results.md` and `results.json` in `out`; the document, with the Markdown file's path."""
     (out / "results.md").write_text("\n".join(md) + "\n")
     (out / "results.json").write_text(json.dumps(doc, indent=1))
     doc["markdown"] = str(out / "results.md")

@@ -87,11 +87,17 @@ def _speed_at_k(keypoints: np.ndarray) -> np.ndarray:
     return np.linalg.norm(centre[:, K] - centre[:, K - 1], axis=-1) / SAMPLE_S
 
 
+def _true_displacement(keypoints: np.ndarray) -> np.ndarray:
+    """The object centre's true displacement from frame K to the last future frame (m) in whole
+    windows (N, 20, 12, 3): (N, 3)."""
+    centre = keypoints.mean(2)
+    return centre[:, -1] - centre[:, K]
+
+
 def _true_travel_mm(keypoints: np.ndarray) -> np.ndarray:
     """How far the object's centre truly moves from frame K to the last future frame (mm) in
     whole windows (N, 20, 12, 3)."""
-    centre = keypoints.mean(2)
-    return 1000 * np.linalg.norm(centre[:, -1] - centre[:, K], axis=-1)
+    return 1000 * np.linalg.norm(_true_displacement(keypoints), axis=-1)
 
 
 def travel_mm(predictor, human, keypoints, objects) -> np.ndarray:
@@ -99,11 +105,15 @@ def travel_mm(predictor, human, keypoints, objects) -> np.ndarray:
     return _predicted_travel_mm(predictor.predict(human, keypoints, objects), keypoints)
 
 
+def _predicted_displacement(prediction, keypoints: np.ndarray) -> np.ndarray:
+    """A prediction's object centre at the last future frame less the centre at frame K of
+    `keypoints` (observed frames, or whole windows): (N, 3) m."""
+    return prediction.object_keypoints[:, -1].mean(1) - keypoints[:, K].mean(1)
+
+
 def _predicted_travel_mm(prediction, keypoints: np.ndarray) -> np.ndarray:
-    """A prediction's object centre at the last future frame against the centre at frame K of
-    `keypoints` (observed frames, or whole windows): (N,) mm."""
-    start = keypoints[:, K].mean(1)
-    return 1000 * np.linalg.norm(prediction.object_keypoints[:, -1].mean(1) - start, axis=-1)
+    """How far a prediction moves the object's centre over the next second: (N,) mm."""
+    return 1000 * np.linalg.norm(_predicted_displacement(prediction, keypoints), axis=-1)
 
 
 def probe(predictor, windows: dict[str, np.ndarray], objects: list[str]) -> dict:
@@ -137,14 +147,13 @@ def window_by_window(predictor, windows: dict[str, np.ndarray], objects: list[st
 
     human, kp = windows["human"], windows["keypoints"]
     h, k = human[:, :OBSERVED], kp[:, :OBSERVED]
-    start = kp[:, K].mean(1)
-    true_step = kp[:, -1].mean(1) - start
+    true_step = _true_displacement(kp)
 
     def at_one_second(p) -> np.ndarray:
         return prediction_errors(p, human, kp, windows["delta"])["mpjpe_o_mm"][:, -1]
 
     p = predictor.predict(h, k, objects)
-    step = p.object_keypoints[:, -1].mean(1) - start
+    step = _predicted_displacement(p, kp)
     true_mm, predicted_mm = (1000 * np.linalg.norm(x, axis=-1) for x in (true_step, step))
     a, b = step[:, :2], true_step[:, :2]
     norms = np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1)
@@ -246,12 +255,6 @@ def _relabellings(instance: str) -> list[np.ndarray]:
     return [np.arange(len(kp))] + ([order] if same else [])
 
 
-def _of_category(synthetic: Windows, category) -> np.ndarray:
-    """(N,) bool: the synthetic windows whose object is of `category` (resolved once a take)."""
-    per_take = [resolve_category(str(o)) is category for o in synthetic.take_objects]
-    return np.array(per_take, dtype=bool)[synthetic.take]
-
-
 def transplanted(windows: dict[str, np.ndarray], instance: str, synthetic: Windows,
                  max_pairs: int = 4000) -> tuple[dict, dict]:  # fmt: skip
     """The observed people and objects of `transplant`'s pairs, combined each way (`PAIRINGS`)
@@ -260,7 +263,7 @@ def transplanted(windows: dict[str, np.ndarray], instance: str, synthetic: Windo
     real_h, real_k = windows["human"][:, :OBSERVED], windows["keypoints"][:, :OBSERVED]
     real_i = np.flatnonzero(_speed_at_k(real_k) >= STEADY_MPS)
     category = resolve_category(instance)
-    same = _of_category(synthetic, category)
+    same = synthetic.categories == category.value
     speed = _speed_at_k(synthetic.keypoints[:, :OBSERVED])
     syn_i = np.flatnonzero(same & (speed >= STEADY_MPS) & (speed <= TRANSPLANT_MAX_MPS))
     if not len(real_i) or not len(syn_i):
@@ -488,7 +491,7 @@ def kinematic_matches(windows: dict[str, np.ndarray], instance: str, synthetic: 
     of its own constant-velocity distance; asked where the real object moves at `KEPT_MIN_MPS` or
     more). Counts under `KINEMATIC_MIN` give no summary (None)."""
     category = resolve_category(instance)
-    same = _of_category(synthetic, category)
+    same = synthetic.categories == category.value
     if not same.any():
         raise ValueError(f"no synthetic windows of category {category} to match the real take's")
 
