@@ -175,12 +175,19 @@ def _value(value: str) -> bool | int | float | str:
 
 
 def evaluate(args: argparse.Namespace) -> int:
-    from hogcn.cli import emit
+    from hogcn.cli import UsageError, emit
     from hogcn.cmd_data import _default_real
     from model.evaluate import evaluate as run
     from model.evaluate import evaluate_hold_out
 
     if args.hold_out is not None:
+        real_takes = {"--real": args.real, "--human-only": args.human_only}
+        given = [" ".join([flag, *map(str, v)]) for flag, v in real_takes.items() if v is not None]
+        if given:
+            raise UsageError(
+                f"--hold-out {args.hold_out} evaluates synthetic windows only; it takes no "
+                f"{' or '.join(given)} (run `hogcn eval` without --hold-out for real takes)"
+            )
         doc = evaluate_hold_out(args.checkpoints, args.data, args.out, args.hold_out)
         emit(doc, as_json=args.json, text=Path(doc["markdown"]).read_text())
         return 0

@@ -109,6 +109,15 @@ def test_a_held_out_category_stays_out_of_training_and_is_evaluated_alone(data, 
         assert len(errors) == 1 and np.isfinite(errors[0]) and errors[0] > 0
     md = (tmp_path / "results" / "results.md").read_text()
     assert f"{category} per action, at rest at K" in md and "| MPJPE-O (mm) | hogcn |" in md
+    r = subprocess.run(
+        [sys.executable, "-m", "hogcn", "eval", "--checkpoints", str(ckpts), "--data", str(data),
+         "--out", str(tmp_path / "x"), "--hold-out", category, "--real", "take.data"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert (
+        r.returncode == 2 and f"--hold-out {category} evaluates synthetic windows only" in r.stderr
+    )
+    assert "--real take.data" in r.stderr and not (tmp_path / "x").exists()
 
     seen = tmp_path / "seen"
     seen.mkdir()
