@@ -42,6 +42,10 @@ Departures from the paper:
   this project's choices, small enough to train on two CPU cores.
 - `descriptor` and `category` are accepted and ignored: CAHMP is not given the object's dynamic
   descriptors in the HO-GCN paper.
+- `input_norm` standardises each input feature by the observed frames' statistics (the
+  batch's in training, running ones after) and scales the fed-back predicted frames by the
+  same, as the graph networks standardise their inputs; the HO-GCN paper does not say how it
+  scaled CAHMP's.
 
 Shape:
     human        (N, 3, T_obs, V_h)   canonical frame, metres; T_obs = 10, V_h = 21
@@ -60,6 +64,7 @@ from torch import nn
 
 from capture.skeleton import LEFT_HAND, RIGHT_HAND
 from model.geometry import apply_delta
+from model.standardise import Standardise, flag
 
 NODES = 2  # the human, the object
 
@@ -78,8 +83,13 @@ class CAHMPConfig:
     update_context: bool = True
     # Initial scale of the output layers: predictions start near "stand still".
     output_init_scale: float = 0.1
+    # Each input feature (the 63 joint coordinates, the 108 keypoint and offset values)
+    # standardised by the observed frames' statistics, the fed-back predicted frames by the same
+    # ones, as the graph networks' `input_norm` standardises theirs (README, "Results").
+    input_norm: bool = False
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "input_norm", flag("CAHMPConfig.input_norm", self.input_norm))
         for name in (
             "n_joints",
             "n_keypoints",
@@ -134,22 +144,31 @@ class CAHMP(nn.Module):
         self.motion_rnn = nn.GRU(human_in, c.motion_hidden, batch_first=True)
         self.human_head = nn.Linear(c.motion_hidden + c.context_hidden, human_in)
         self.object_head = nn.Linear(c.context_hidden, 6 + 1)  # Δ increment, moving logit
+        self.human_scale = Standardise(human_in) if c.input_norm else None
+        self.object_scale = Standardise(object_in) if c.input_norm else None
         with torch.no_grad():
             for head in (self.human_head, self.object_head):
                 head.weight.mul_(c.output_init_scale)
                 head.bias.zero_()
 
-    def contexts(self, pose: torch.Tensor, keypoints: torch.Tensor) -> torch.Tensor:
-        """Node contexts of the human–object graph at each frame.
+    @staticmethod
+    def features(pose: torch.Tensor, keypoints: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The human node's features (its joints) and the object node's (its keypoints and
+        their offsets to both hands), each frame.
 
-        Shape: pose (N, T, V_h, 3), keypoints (N, T, V_o, 3) → (N, T, 2, D): human, object.
+        Shape: pose (N, T, V_h, 3), keypoints (N, T, V_o, 3) → (N, T, 3·V_h), (N, T, 9·V_o).
         """
         hands = torch.stack([pose[:, :, LEFT_HAND], pose[:, :, RIGHT_HAND]], 2)  # (N, T, 2, 3)
         offsets = keypoints[:, :, None] - hands[:, :, :, None]  # (N, T, 2, V_o, 3)
-        x_object = torch.cat([keypoints.flatten(2), offsets.flatten(2)], -1)  # (N, T, 9·V_o)
-        e = torch.stack(
-            [self.embed_human(pose.flatten(2)), self.embed_object(x_object)], dim=2
-        )  # (N, T, 2, D)
+        return pose.flatten(2), torch.cat([keypoints.flatten(2), offsets.flatten(2)], -1)
+
+    def contexts(self, x_human: torch.Tensor, x_object: torch.Tensor) -> torch.Tensor:
+        """Node contexts of the human–object graph at each frame, from the nodes' features
+        (`features`, scaled as the model's input).
+
+        Shape: x_human (N, T, 3·V_h), x_object (N, T, 9·V_o) → (N, T, 2, D): human, object.
+        """
+        e = torch.stack([self.embed_human(x_human), self.embed_object(x_object)], 2)
         context, _ = self.attention(e)
         return context
 
@@ -171,9 +190,12 @@ class CAHMP(nn.Module):
         kp_seq = keypoints.permute(0, 2, 3, 1)  # (N, T, V_o, 3)
 
         # Encoder: the interactions of every observed frame at once, then both GRUs.
-        ctx = self.contexts(pose_seq, kp_seq)  # (N, T, 2, D)
+        x_human, x_object = self.features(pose_seq, kp_seq)
+        scaled = self._scaling(x_human, x_object)
+        x_human, x_object = scaled(x_human, x_object)
+        ctx = self.contexts(x_human, x_object)  # (N, T, 2, D)
         _, s = self.context_rnn(ctx.transpose(1, 2).reshape(N * NODES, T, d))  # (1, 2N, H_c)
-        _, m = self.motion_rnn(pose_seq.flatten(2))  # (1, N, H_m)
+        _, m = self.motion_rnn(x_human)  # (1, N, H_m)
 
         pose = pose_seq[:, -1].flatten(1)  # (N, 3·V_h), frame K
         kp_K = kp_seq[:, -1]  # (N, V_o, 3)
@@ -190,15 +212,34 @@ class CAHMP(nn.Module):
             logits.append(obj[:, 6])
             if step == c.n_future - 1:
                 break
-            # Feed the prediction back for the next frame.
+            # Feed the prediction back for the next frame, scaled as the observed ones were.
             if c.update_context:
                 kp = apply_delta(kp_K, delta[:, None])  # (N, 1, V_o, 3)
-                last_ctx = self.contexts(pose.view(N, 1, V, 3), kp)  # (N, 1, 2, D)
+                x_human, x_object = scaled(*self.features(pose.view(N, 1, V, 3), kp))
+                last_ctx = self.contexts(x_human, x_object)  # (N, 1, 2, D)
+            else:
+                x_human, _ = scaled(pose[:, None], None)
             _, s = self.context_rnn(last_ctx.transpose(1, 2).reshape(N * NODES, 1, d), s)
-            _, m = self.motion_rnn(pose[:, None], m)
+            _, m = self.motion_rnn(x_human, m)
 
         return {
             "human": torch.stack(poses, 1).view(N, c.n_future, V, 3),  # (N, T_fut, V_h, 3)
             "delta": torch.stack(deltas, 1),  # (N, T_fut, 6)
             "moving_logit": torch.stack(logits, 1),  # (N, T_fut)
         }
+
+    def _scaling(self, x_human: torch.Tensor, x_object: torch.Tensor):
+        """`input_norm`: a function scaling a frame's features (either may be None) by the
+        statistics of the observed frames' (`Standardise`); the identity without it."""
+        if self.human_scale is None:
+            return lambda h, o: (h, o)
+        stats_h = self.human_scale.statistics(x_human)
+        stats_o = self.object_scale.statistics(x_object)
+
+        def scaled(h, o):
+            return (
+                Standardise.apply(h, stats_h),
+                None if o is None else Standardise.apply(o, stats_o),
+            )
+
+        return scaled

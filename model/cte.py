@@ -32,6 +32,8 @@ Departures from the paper:
 - The loss (the HO-GCN paper's, shared by all learned methods) lives in the training loop.
 - `descriptor` and `category` are accepted and ignored: neither paper gives C-TE the
   object's dynamic descriptors.
+- `input_norm` standardises each input coordinate (a batch norm over windows and frames), as
+  the graph networks standardise theirs; the HO-GCN paper does not say how it scaled C-TE's.
 
 Shape:
     human        (N, 3, T_obs, V_h)   canonical frame, metres; T_obs = 10, V_h = 21
@@ -47,6 +49,8 @@ from dataclasses import dataclass
 
 import torch
 from torch import nn
+
+from model.standardise import flag
 
 
 @dataclass(frozen=True)
@@ -65,10 +69,14 @@ class CTEConfig:
     input_dropout: float = 0.1
     # Initial scale of the output layer: predictions start near "stand still".
     output_init_scale: float = 0.1
+    # Each of the 99 input coordinates standardised by a batch norm over windows and frames
+    # before the first layer, as the graph networks' `input_norm` does (README, "Results").
+    input_norm: bool = False
 
     def __post_init__(self) -> None:
         # A configuration read back from JSON carries a list here.
         object.__setattr__(self, "conv_channels", tuple(self.conv_channels))
+        object.__setattr__(self, "input_norm", flag("CTEConfig.input_norm", self.input_norm))
         for name in ("n_joints", "n_keypoints", "n_observed", "n_future", "hidden", "bottleneck"):
             if getattr(self, name) < 1:
                 raise ValueError(f"CTEConfig.{name} must be positive, got {getattr(self, name)}")
@@ -95,6 +103,7 @@ class CTE(nn.Module):
         super().__init__()
         self.config = c = config
         in_channels = 3 * (c.n_joints + c.n_keypoints)
+        self.input_norm = nn.BatchNorm1d(in_channels) if c.input_norm else None
         convs: list[nn.Module] = [nn.Dropout(c.input_dropout)]
         width = in_channels
         for out in c.conv_channels:
@@ -136,6 +145,8 @@ class CTE(nn.Module):
         x = x.permute(0, 1, 3, 2).reshape(
             N, -1, T
         )  # (N, 3·(V_h + V_o), T): coordinates as channels
+        if self.input_norm is not None:
+            x = self.input_norm(x)
         z = self.encoder_conv(x)  # (N, C_conv, T)
         z = self.encoder_fc(z.flatten(1))  # (N, bottleneck)
         out = self.decoder(z).view(N, c.n_future, self.frame_out)  # (N, T_fut, 3·V_h + 7)

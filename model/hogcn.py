@@ -36,6 +36,7 @@ from torch import nn
 from capture.objects import NUM_KEYPOINTS, Category
 from capture.skeleton import LEFT_HAND, RIGHT_HAND
 from model.graph import V_ALL, V_HUMAN, human_graph, human_object_graphs
+from model.standardise import flag
 
 T_IN, T_OUT, D = 10, 10, 360
 
@@ -72,12 +73,7 @@ class HOGCNConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "variant", Variant(self.variant))
         for name in ("velocity_residual", "input_norm"):
-            value = getattr(self, name)
-            if value not in (0, 1):  # True, False, 1 or 0
-                raise ValueError(
-                    f"HOGCNConfig.{name} must be true or false (1 or 0), got {value!r}"
-                )
-            object.__setattr__(self, name, bool(value))
+            object.__setattr__(self, name, flag(f"HOGCNConfig.{name}", getattr(self, name)))
         if self.human_channels != self.object_channels:
             raise ValueError(
                 f"HOGCNConfig.object_channels ({self.object_channels}) must equal human_channels "

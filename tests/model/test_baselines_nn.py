@@ -14,6 +14,9 @@ MODELS = {
     "cte": lambda: CTE(CTEConfig()),
     "cahmp": lambda: CAHMP(CAHMPConfig()),
     "cahmp-frozen": lambda: CAHMP(CAHMPConfig(update_context=False)),
+    "cte-input-norm": lambda: CTE(CTEConfig(input_norm=True)),
+    "cahmp-input-norm": lambda: CAHMP(CAHMPConfig(input_norm=True)),
+    "cahmp-frozen-input-norm": lambda: CAHMP(CAHMPConfig(update_context=False, input_norm=True)),
 }
 
 
@@ -151,6 +154,57 @@ def test_configs_are_frozen_and_validated():
         CAHMPConfig(motion_hidden=0)
     with pytest.raises(ValueError, match="n_joints"):
         CAHMPConfig(n_joints=5)
+    for config in (CTEConfig, CAHMPConfig):
+        assert config().input_norm is False  # what their bundled checkpoints were trained with
+        with pytest.raises(
+            ValueError, match=rf"{config.__name__}.input_norm must be true or false.*'yes'"
+        ):
+            config(input_norm="yes")
+
+
+def _standardised(x: torch.Tensor, dims) -> None:
+    """Each feature of x has mean 0 and standard deviation 1 over `dims`."""
+    torch.testing.assert_close(x.mean(dims), torch.zeros_like(x.mean(dims)), atol=1e-5, rtol=0)
+    std = x.std(dims, unbiased=False)
+    torch.testing.assert_close(std, torch.ones_like(std), atol=1e-3, rtol=0)
+
+
+def test_cte_input_norm_standardises_each_coordinate():
+    """`input_norm`: the first convolution sees each of the 99 coordinates standardised over the
+    batch's windows and frames, whatever the lab's units put them at."""
+    torch.manual_seed(0)
+    model = CTE(CTEConfig(input_norm=True, input_dropout=0.0)).train()
+    seen = []
+    model.encoder_conv[1].register_forward_hook(lambda m, i, o: seen.append(i[0]))
+    b = batch()
+    run(model, b | {"human": 5 * b["human"] + 2})
+    assert seen[0].shape == (N, 99, 10)
+    _standardised(seen[0], (0, 2))
+
+
+@pytest.mark.parametrize("update_context", [True, False])
+def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_context):
+    """The observed frames reach the node embeddings and the motion GRU standardised; each
+    predicted frame fed back is scaled by the same statistics, so undoing that scaling gives
+    back the pose the model just predicted."""
+    torch.manual_seed(0)
+    model = CAHMP(CAHMPConfig(input_norm=True, update_context=update_context)).train()
+    seen = []
+    model.motion_rnn.register_forward_hook(lambda m, i, o: seen.append(i[0]))
+    b = batch()
+    out = run(model, b)
+    observed = seen[0]  # (N, 10, 63)
+    _standardised(observed, (0, 1))
+    raw = b["human"].permute(0, 2, 3, 1).flatten(2)
+    mean, std = raw.mean((0, 1)), raw.std((0, 1), unbiased=False)
+    assert len(seen) == 10
+    for step, fed in enumerate(seen[1:]):  # (N, 1, 63): the pose predicted at step
+        torch.testing.assert_close(
+            fed[:, 0] * std + mean, out["human"][:, step].flatten(1), atol=1e-4, rtol=0
+        )
+    # Evaluation uses the running statistics the training passes kept, the batch's no more.
+    model.eval()
+    torch.testing.assert_close(model.human_scale.running_mean, 0.1 * mean, atol=1e-5, rtol=0)
 
 
 def test_small_enough_for_cpu_training():
