@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from model.standardise import flag
+from model.inputs import flag, velocity
 
 
 @dataclass(frozen=True)
@@ -69,14 +69,19 @@ class CTEConfig:
     input_dropout: float = 0.1
     # Initial scale of the output layer: predictions start near "stand still".
     output_init_scale: float = 0.1
-    # Each of the 99 input coordinates standardised by a batch norm over windows and frames
-    # before the first layer, as the graph networks' `input_norm` does (README, "Results").
+    # Each input channel (the 99 coordinates, and their velocities) standardised by a batch norm
+    # over windows and frames before the first layer, as the graph networks' `input_norm` does
+    # (README, "Results").
     input_norm: bool = False
+    # Each coordinate's frame-to-frame velocity as a channel beside it (198 in all), as the graph
+    # networks take velocities beside positions.
+    velocity_inputs: bool = False
 
     def __post_init__(self) -> None:
         # A configuration read back from JSON carries a list here.
         object.__setattr__(self, "conv_channels", tuple(self.conv_channels))
-        object.__setattr__(self, "input_norm", flag("CTEConfig.input_norm", self.input_norm))
+        for name in ("input_norm", "velocity_inputs"):
+            object.__setattr__(self, name, flag(f"CTEConfig.{name}", getattr(self, name)))
         for name in ("n_joints", "n_keypoints", "n_observed", "n_future", "hidden", "bottleneck"):
             if getattr(self, name) < 1:
                 raise ValueError(f"CTEConfig.{name} must be positive, got {getattr(self, name)}")
@@ -102,7 +107,7 @@ class CTE(nn.Module):
     def __init__(self, config: CTEConfig) -> None:
         super().__init__()
         self.config = c = config
-        in_channels = 3 * (c.n_joints + c.n_keypoints)
+        in_channels = (6 if c.velocity_inputs else 3) * (c.n_joints + c.n_keypoints)
         self.input_norm = nn.BatchNorm1d(in_channels) if c.input_norm else None
         convs: list[nn.Module] = [nn.Dropout(c.input_dropout)]
         width = in_channels
@@ -142,6 +147,8 @@ class CTE(nn.Module):
         del descriptor, category  # not given to C-TE in the paper
 
         x = torch.cat([human, keypoints], dim=3)  # (N, 3, T, V_h + V_o)
+        if c.velocity_inputs:
+            x = torch.cat([x, velocity(x, 2)], 1)  # (N, 6, T, V_h + V_o)
         x = x.permute(0, 1, 3, 2).reshape(
             N, -1, T
         )  # (N, 3·(V_h + V_o), T): coordinates as channels

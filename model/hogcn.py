@@ -36,7 +36,7 @@ from torch import nn
 from capture.objects import NUM_KEYPOINTS, Category
 from capture.skeleton import LEFT_HAND, RIGHT_HAND
 from model.graph import V_ALL, V_HUMAN, human_graph, human_object_graphs
-from model.standardise import flag
+from model.inputs import flag, velocity
 
 T_IN, T_OUT, D = 10, 10, 360
 
@@ -300,7 +300,7 @@ class HOGCN(nn.Module):
         def block(conv: STGConv, x: torch.Tensor, graph) -> torch.Tensor:
             return conv.forward_nodes(x, *graph) if node_major else conv(x, *graph)
 
-        x = _normalised(self.human_norm, torch.cat([human, _velocity(human)], 1))  # (N, 6, T, 21)
+        x = _normalised(self.human_norm, torch.cat([human, velocity(human, 2)], 1))  # (N, 6, T, 21)
         if node_major:
             x = x.permute(0, 3, 2, 1)
         graph_h = split_partitions(self.A_h)
@@ -311,7 +311,7 @@ class HOGCN(nn.Module):
             hands = human[:, :, :, [LEFT_HAND, RIGHT_HAND]]  # (N, 3, T, 2)
             offsets = [keypoints - hands[..., i : i + 1] for i in range(2)]  # each (N, 3, T, 12)
             o = _normalised(
-                self.object_norm, torch.cat([keypoints, _velocity(keypoints), *offsets], 1)
+                self.object_norm, torch.cat([keypoints, velocity(keypoints, 2), *offsets], 1)
             )
             o = self.object_in(o)  # (N, 64, T, 12)
             if self.context_in is not None:
@@ -374,9 +374,3 @@ def _normalised(norm: nn.BatchNorm1d | None, x: torch.Tensor) -> torch.Tensor:
     n, c, t, v = x.shape
     y = norm(x.permute(0, 1, 3, 2).reshape(n, c * v, t))
     return y.view(n, c, v, t).permute(0, 1, 3, 2)
-
-
-def _velocity(x: torch.Tensor) -> torch.Tensor:
-    """Frame-to-frame differences along T, the first frame's zero (itself less itself, which
-    exports without the shape arithmetic of a zero block): (N, C, T, V)."""
-    return x - torch.cat([x[:, :, :1], x[:, :, :-1]], 2)

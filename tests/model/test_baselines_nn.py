@@ -17,6 +17,8 @@ MODELS = {
     "cte-input-norm": lambda: CTE(CTEConfig(input_norm=True)),
     "cahmp-input-norm": lambda: CAHMP(CAHMPConfig(input_norm=True)),
     "cahmp-frozen-input-norm": lambda: CAHMP(CAHMPConfig(update_context=False, input_norm=True)),
+    "cte-velocities": lambda: CTE(CTEConfig(input_norm=True, velocity_inputs=True)),
+    "cahmp-velocities": lambda: CAHMP(CAHMPConfig(input_norm=True, velocity_inputs=True)),
 }
 
 
@@ -155,11 +157,13 @@ def test_configs_are_frozen_and_validated():
     with pytest.raises(ValueError, match="n_joints"):
         CAHMPConfig(n_joints=5)
     for config in (CTEConfig, CAHMPConfig):
-        assert config().input_norm is False  # what their bundled checkpoints were trained with
-        with pytest.raises(
-            ValueError, match=rf"{config.__name__}.input_norm must be true or false.*'yes'"
-        ):
-            config(input_norm="yes")
+        for name in ("input_norm", "velocity_inputs"):
+            # Off: what their bundled checkpoints were trained with.
+            assert getattr(config(), name) is False
+            with pytest.raises(
+                ValueError, match=rf"{config.__name__}.{name} must be true or false"
+            ):
+                config(**{name: "yes"})
 
 
 def _standardised(x: torch.Tensor, dims) -> None:
@@ -182,26 +186,47 @@ def test_cte_input_norm_standardises_each_coordinate():
     _standardised(seen[0], (0, 2))
 
 
+def test_cte_velocity_inputs_are_frame_differences():
+    torch.manual_seed(0)
+    model = CTE(CTEConfig(velocity_inputs=True, input_dropout=0.0)).eval()
+    seen = []
+    model.encoder_conv[1].register_forward_hook(lambda m, i, o: seen.append(i[0]))
+    b = batch()
+    run(model, b)
+    x = seen[0].view(N, 6, 33, 10)  # (N, position and velocity, node, frame)
+    coordinates = torch.cat([b["human"], b["keypoints"]], 3).transpose(2, 3)
+    torch.testing.assert_close(x[:, :3], coordinates)
+    torch.testing.assert_close(x[:, 3:, :, 1:], coordinates.diff(dim=3))
+    assert (x[:, 3:, :, 0] == 0).all()
+
+
 @pytest.mark.parametrize("update_context", [True, False])
-def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_context):
+@pytest.mark.parametrize("velocities", [False, True])
+def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_context, velocities):
     """The observed frames reach the node embeddings and the motion GRU standardised; each
     predicted frame fed back is scaled by the same statistics, so undoing that scaling gives
-    back the pose the model just predicted."""
+    back the pose the model just predicted (and with `velocity_inputs`, its step from the pose
+    before it)."""
     torch.manual_seed(0)
-    model = CAHMP(CAHMPConfig(input_norm=True, update_context=update_context)).train()
+    config = CAHMPConfig(input_norm=True, update_context=update_context, velocity_inputs=velocities)
+    model = CAHMP(config).train()
     seen = []
     model.motion_rnn.register_forward_hook(lambda m, i, o: seen.append(i[0]))
     b = batch()
     out = run(model, b)
-    observed = seen[0]  # (N, 10, 63)
+    observed = seen[0]  # (N, 10, 63 or 126)
     _standardised(observed, (0, 1))
-    raw = b["human"].permute(0, 2, 3, 1).flatten(2)
+    joints = b["human"].permute(0, 2, 3, 1).flatten(2)  # (N, 10, 63)
+    steps = torch.cat([torch.zeros_like(joints[:, :1]), joints.diff(dim=1)], 1)
+    raw = torch.cat([joints, steps], -1) if velocities else joints
     mean, std = raw.mean((0, 1)), raw.std((0, 1), unbiased=False)
     assert len(seen) == 10
-    for step, fed in enumerate(seen[1:]):  # (N, 1, 63): the pose predicted at step
-        torch.testing.assert_close(
-            fed[:, 0] * std + mean, out["human"][:, step].flatten(1), atol=1e-4, rtol=0
-        )
+    predicted = torch.cat([joints[:, -1:], out["human"].flatten(2)], 1)  # frames K, K+1, …
+    for step, fed in enumerate(seen[1:]):  # (N, 1, F): the pose predicted at step
+        want = predicted[:, step + 1]
+        if velocities:
+            want = torch.cat([want, want - predicted[:, step]], -1)
+        torch.testing.assert_close(fed[:, 0] * std + mean, want, atol=1e-4, rtol=0)
     # Evaluation uses the running statistics the training passes kept, the batch's no more.
     model.eval()
     torch.testing.assert_close(model.human_scale.running_mean, 0.1 * mean, atol=1e-5, rtol=0)

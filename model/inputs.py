@@ -1,4 +1,5 @@
-"""Input standardisation shared by the learned baselines, and the check of a yes/no setting.
+"""What the learned methods share about their inputs: frame-to-frame velocities, input
+standardisation, and the check of a yes/no setting.
 
 `Standardise` scales each feature by statistics of the observed frames: the batch's in
 training (keeping a running average, as a batch norm does), the running ones in evaluation.
@@ -10,6 +11,13 @@ Shape: features (..., F), statistics (F,).
 
 import torch
 from torch import nn
+
+
+def velocity(x: torch.Tensor, dim: int) -> torch.Tensor:
+    """Frame-to-frame differences along `dim` (the frames' axis), the first frame's zero (itself
+    less itself, which exports without the shape arithmetic of a zero block)."""
+    frames = int(x.shape[dim])
+    return x - torch.cat([x.narrow(dim, 0, 1), x.narrow(dim, 0, frames - 1)], dim)
 
 
 def flag(name: str, value) -> bool:
