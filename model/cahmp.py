@@ -64,7 +64,7 @@ from torch import nn
 
 from capture.skeleton import LEFT_HAND, RIGHT_HAND
 from model.geometry import apply_delta
-from model.inputs import Standardise, flag, velocity
+from model.inputs import Standardise, flag
 
 NODES = 2  # the human, the object
 
@@ -87,13 +87,9 @@ class CAHMPConfig:
     # standardised by the observed frames' statistics, the fed-back predicted frames by the same
     # ones, as the graph networks' `input_norm` standardises theirs (README, "Results").
     input_norm: bool = False
-    # Each node's features with their frame-to-frame velocities (the joints', the keypoints'),
-    # the motion GRU's input too, as the graph networks take velocities beside positions.
-    velocity_inputs: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("input_norm", "velocity_inputs"):
-            object.__setattr__(self, name, flag(f"CAHMPConfig.{name}", getattr(self, name)))
+        object.__setattr__(self, "input_norm", flag("CAHMPConfig.input_norm", self.input_norm))
         for name in (
             "n_joints",
             "n_keypoints",
@@ -139,17 +135,14 @@ class CAHMP(nn.Module):
         super().__init__()
         self.config = c = config
         d = c.node_dim
-        human_out = 3 * c.n_joints
-        # The joints (and their velocities); the keypoints, their offsets to the left and the
-        # right hand (and the keypoints' velocities).
-        human_in = human_out * (2 if c.velocity_inputs else 1)
-        object_in = 3 * c.n_keypoints * (4 if c.velocity_inputs else 3)
+        human_in = 3 * c.n_joints
+        object_in = 3 * c.n_keypoints * 3  # keypoints, offsets to the left and the right hand
         self.embed_human = nn.Sequential(nn.Linear(human_in, d), nn.ELU(), nn.Linear(d, d))
         self.embed_object = nn.Sequential(nn.Linear(object_in, d), nn.ELU(), nn.Linear(d, d))
         self.attention = GraphAttention(d)
         self.context_rnn = nn.GRU(d, c.context_hidden, batch_first=True)
         self.motion_rnn = nn.GRU(human_in, c.motion_hidden, batch_first=True)
-        self.human_head = nn.Linear(c.motion_hidden + c.context_hidden, human_out)
+        self.human_head = nn.Linear(c.motion_hidden + c.context_hidden, human_in)
         self.object_head = nn.Linear(c.context_hidden, 6 + 1)  # Δ increment, moving logit
         self.human_scale = Standardise(human_in) if c.input_norm else None
         self.object_scale = Standardise(object_in) if c.input_norm else None
@@ -158,23 +151,16 @@ class CAHMP(nn.Module):
                 head.weight.mul_(c.output_init_scale)
                 head.bias.zero_()
 
-    def features(
-        self, pose: torch.Tensor, keypoints: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    @staticmethod
+    def features(pose: torch.Tensor, keypoints: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The human node's features (its joints) and the object node's (its keypoints and
-        their offsets to both hands), each frame; with `velocity_inputs` the joints' and the
-        keypoints' velocities too (the first frame's zero).
+        their offsets to both hands), each frame.
 
-        Shape: pose (N, T, V_h, 3), keypoints (N, T, V_o, 3) → (N, T, F_h), (N, T, F_o).
+        Shape: pose (N, T, V_h, 3), keypoints (N, T, V_o, 3) → (N, T, 3·V_h), (N, T, 9·V_o).
         """
         hands = torch.stack([pose[:, :, LEFT_HAND], pose[:, :, RIGHT_HAND]], 2)  # (N, T, 2, 3)
         offsets = keypoints[:, :, None] - hands[:, :, :, None]  # (N, T, 2, V_o, 3)
-        joints, points = pose.flatten(2), keypoints.flatten(2)
-        x_human, x_object = joints, torch.cat([points, offsets.flatten(2)], -1)
-        if self.config.velocity_inputs:
-            x_human = torch.cat([joints, velocity(joints, 1)], -1)
-            x_object = torch.cat([x_object, velocity(points, 1)], -1)
-        return x_human, x_object
+        return pose.flatten(2), torch.cat([keypoints.flatten(2), offsets.flatten(2)], -1)
 
     def contexts(self, x_human: torch.Tensor, x_object: torch.Tensor) -> torch.Tensor:
         """Node contexts of the human–object graph at each frame, from the nodes' features
@@ -213,13 +199,11 @@ class CAHMP(nn.Module):
 
         pose = pose_seq[:, -1].flatten(1)  # (N, 3·V_h), frame K
         kp_K = kp_seq[:, -1]  # (N, V_o, 3)
-        kp = kp_seq[:, -1:]  # (N, 1, V_o, 3)
         delta = human.new_zeros(N, 6)
         last_ctx = ctx[:, -1:]  # (N, 1, 2, D)
         poses, deltas, logits = [], [], []
         for step in range(c.n_future):
             s_nodes = s[0].view(N, NODES, -1)  # (N, 2, H_c)
-            previous_pose, previous_kp = pose, kp
             pose = pose + self.human_head(torch.cat([m[0], s_nodes[:, 0]], -1))
             obj = self.object_head(s_nodes[:, 1])  # (N, 7)
             delta = delta + obj[:, :6]
@@ -228,12 +212,9 @@ class CAHMP(nn.Module):
             logits.append(obj[:, 6])
             if step == c.n_future - 1:
                 break
-            # Feed the prediction back for the next frame, scaled as the observed ones were
-            # (its velocities: from the frame before it).
+            # Feed the prediction back for the next frame, scaled as the observed ones were.
             kp = apply_delta(kp_K, delta[:, None])  # (N, 1, V_o, 3)
-            poses_2 = torch.stack([previous_pose, pose], 1).view(N, 2, V, 3)
-            x_human, x_object = self.features(poses_2, torch.cat([previous_kp, kp], 1))
-            x_human, x_object = scaled(x_human[:, -1:], x_object[:, -1:])
+            x_human, x_object = scaled(*self.features(pose.view(N, 1, V, 3), kp))
             if c.update_context:
                 last_ctx = self.contexts(x_human, x_object)  # (N, 1, 2, D)
             _, s = self.context_rnn(last_ctx.transpose(1, 2).reshape(N * NODES, 1, d), s)

@@ -4,17 +4,17 @@ for human–object prediction: the human joints and the object keypoints go in t
 future joints and the object's pose change come out.
 
     human (N, 3, 10, 21) ─┐
-                          ├─ concat nodes ─ (N, 99, 10): every coordinate a channel
-    keypoints (N, 3, 10, 12)                │
-                          input dropout ─ Conv1d along time ×2 ─ flatten ─ FC ─ FC (bottleneck)
+                          ├─ concat nodes, velocities ─ (N, 198, 10): every coordinate and its
+    keypoints (N, 3, 10, 12)                │             velocity a channel
+                 batch norm, input dropout ─ Conv1d along time ×2 ─ flatten ─ FC ─ FC (bottleneck)
                                                                                   │
                                          decoder: FC ─ FC ─ (N, 10, 63 + 6 + 1) ──┘
                                                    │
         human = frame-K pose + residual (N, 10, 21, 3) · delta (N, 10, 6) · moving_logit (N, 10)
 
-The convolutions run along time only, with all 3·(21 + 12) coordinates as channels, so each
-filter sees the whole body and the object over a few frames: a temporal pattern of all
-joints at once, not of one joint.
+The convolutions run along time only, with all 3·(21 + 12) coordinates (and their velocities)
+as channels, so each filter sees the whole body and the object over a few frames: a temporal
+pattern of all joints at once, not of one joint.
 
 Future joints are residuals added to the last observed pose (frame K): a network that outputs
 zero predicts "stand still", and the output layer is initialised small so that training starts
@@ -32,8 +32,11 @@ Departures from the paper:
 - The loss (the HO-GCN paper's, shared by all learned methods) lives in the training loop.
 - `descriptor` and `category` are accepted and ignored: neither paper gives C-TE the
   object's dynamic descriptors.
-- `input_norm` standardises each input coordinate (a batch norm over windows and frames), as
-  the graph networks standardise theirs; the HO-GCN paper does not say how it scaled C-TE's.
+- The inputs are the graph networks': each coordinate and its frame-to-frame velocity
+  (`velocity_inputs`), each standardised by a batch norm over windows and frames
+  (`input_norm`); the HO-GCN paper does not say what it gave C-TE beyond the joints and
+  keypoints. Both are on by default: with raw positions C-TE was 6 mm worse on the object
+  (README, "Results"); `--set input_norm=false --set velocity_inputs=false` trains it so.
 
 Shape:
     human        (N, 3, T_obs, V_h)   canonical frame, metres; T_obs = 10, V_h = 21
@@ -72,10 +75,10 @@ class CTEConfig:
     # Each input channel (the 99 coordinates, and their velocities) standardised by a batch norm
     # over windows and frames before the first layer, as the graph networks' `input_norm` does
     # (README, "Results").
-    input_norm: bool = False
+    input_norm: bool = True
     # Each coordinate's frame-to-frame velocity as a channel beside it (198 in all), as the graph
     # networks take velocities beside positions.
-    velocity_inputs: bool = False
+    velocity_inputs: bool = True
 
     def __post_init__(self) -> None:
         # A configuration read back from JSON carries a list here.

@@ -29,7 +29,11 @@ from model.runtime import Backend, OnnxRunner, TorchRunner, resolve
 
 LAMBDA_1, LAMBDA_2 = 1.0, 0.5
 CHECKPOINT_VERSION = 1
-GRAPH_NETWORKS = {m.value for m in Method if m.graph_network}
+# Model configuration fields that became the default after checkpoints were saved without them
+# (and trained with them off), per method: such a checkpoint loads with them off.
+ADDED_FIELDS = {m.value: {"input_norm": False} for m in Method if m.graph_network} | {
+    Method.CTE.value: {"input_norm": False, "velocity_inputs": False}
+}
 VAL_BATCH = 256  # validation's batch size: no gradients to keep, so larger than training's
 
 
@@ -229,9 +233,9 @@ def load_checkpoint(path: str | Path) -> dict:
             f"checkpoint {path} is not a version-{CHECKPOINT_VERSION} checkpoint of this project"
         )
     config = doc.get("model_config")
-    if isinstance(config, dict) and doc.get("method") in GRAPH_NETWORKS:
-        # Saved before input normalisation became the default, and trained without it.
-        config.setdefault("input_norm", False)
+    if isinstance(config, dict):
+        for field, value in ADDED_FIELDS.get(doc.get("method"), {}).items():
+            config.setdefault(field, value)
     return doc
 
 

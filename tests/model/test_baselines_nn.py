@@ -12,13 +12,12 @@ from model.cte import CTE, CTEConfig
 N = 8
 MODELS = {
     "cte": lambda: CTE(CTEConfig()),
+    "cte-positions": lambda: CTE(CTEConfig(input_norm=False, velocity_inputs=False)),
     "cahmp": lambda: CAHMP(CAHMPConfig()),
     "cahmp-frozen": lambda: CAHMP(CAHMPConfig(update_context=False)),
-    "cte-input-norm": lambda: CTE(CTEConfig(input_norm=True)),
+    "cte-input-norm": lambda: CTE(CTEConfig(velocity_inputs=False)),
     "cahmp-input-norm": lambda: CAHMP(CAHMPConfig(input_norm=True)),
     "cahmp-frozen-input-norm": lambda: CAHMP(CAHMPConfig(update_context=False, input_norm=True)),
-    "cte-velocities": lambda: CTE(CTEConfig(input_norm=True, velocity_inputs=True)),
-    "cahmp-velocities": lambda: CAHMP(CAHMPConfig(input_norm=True, velocity_inputs=True)),
 }
 
 
@@ -156,14 +155,15 @@ def test_configs_are_frozen_and_validated():
         CAHMPConfig(motion_hidden=0)
     with pytest.raises(ValueError, match="n_joints"):
         CAHMPConfig(n_joints=5)
-    for config in (CTEConfig, CAHMPConfig):
-        for name in ("input_norm", "velocity_inputs"):
-            # Off: what their bundled checkpoints were trained with.
-            assert getattr(config(), name) is False
-            with pytest.raises(
-                ValueError, match=rf"{config.__name__}.{name} must be true or false"
-            ):
-                config(**{name: "yes"})
+    # What their bundled checkpoints were trained with.
+    for config, name, default in (
+        (CTEConfig, "input_norm", True),
+        (CTEConfig, "velocity_inputs", True),
+        (CAHMPConfig, "input_norm", False),
+    ):
+        assert getattr(config(), name) is default
+        with pytest.raises(ValueError, match=rf"{config.__name__}.{name} must be true or false"):
+            config(**{name: "yes"})
 
 
 def _standardised(x: torch.Tensor, dims) -> None:
@@ -177,7 +177,7 @@ def test_cte_input_norm_standardises_each_coordinate():
     """`input_norm`: the first convolution sees each of the 99 coordinates standardised over the
     batch's windows and frames, whatever the lab's units put them at."""
     torch.manual_seed(0)
-    model = CTE(CTEConfig(input_norm=True, input_dropout=0.0)).train()
+    model = CTE(CTEConfig(velocity_inputs=False, input_dropout=0.0)).train()
     seen = []
     model.encoder_conv[1].register_forward_hook(lambda m, i, o: seen.append(i[0]))
     b = batch()
@@ -188,7 +188,7 @@ def test_cte_input_norm_standardises_each_coordinate():
 
 def test_cte_velocity_inputs_are_frame_differences():
     torch.manual_seed(0)
-    model = CTE(CTEConfig(velocity_inputs=True, input_dropout=0.0)).eval()
+    model = CTE(CTEConfig(input_norm=False, input_dropout=0.0)).eval()
     seen = []
     model.encoder_conv[1].register_forward_hook(lambda m, i, o: seen.append(i[0]))
     b = batch()
@@ -201,32 +201,25 @@ def test_cte_velocity_inputs_are_frame_differences():
 
 
 @pytest.mark.parametrize("update_context", [True, False])
-@pytest.mark.parametrize("velocities", [False, True])
-def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_context, velocities):
+def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_context):
     """The observed frames reach the node embeddings and the motion GRU standardised; each
     predicted frame fed back is scaled by the same statistics, so undoing that scaling gives
-    back the pose the model just predicted (and with `velocity_inputs`, its step from the pose
-    before it)."""
+    back the pose the model just predicted."""
     torch.manual_seed(0)
-    config = CAHMPConfig(input_norm=True, update_context=update_context, velocity_inputs=velocities)
-    model = CAHMP(config).train()
+    model = CAHMP(CAHMPConfig(input_norm=True, update_context=update_context)).train()
     seen = []
     model.motion_rnn.register_forward_hook(lambda m, i, o: seen.append(i[0]))
     b = batch()
     out = run(model, b)
-    observed = seen[0]  # (N, 10, 63 or 126)
+    observed = seen[0]  # (N, 10, 63)
     _standardised(observed, (0, 1))
-    joints = b["human"].permute(0, 2, 3, 1).flatten(2)  # (N, 10, 63)
-    steps = torch.cat([torch.zeros_like(joints[:, :1]), joints.diff(dim=1)], 1)
-    raw = torch.cat([joints, steps], -1) if velocities else joints
+    raw = b["human"].permute(0, 2, 3, 1).flatten(2)
     mean, std = raw.mean((0, 1)), raw.std((0, 1), unbiased=False)
     assert len(seen) == 10
-    predicted = torch.cat([joints[:, -1:], out["human"].flatten(2)], 1)  # frames K, K+1, …
-    for step, fed in enumerate(seen[1:]):  # (N, 1, F): the pose predicted at step
-        want = predicted[:, step + 1]
-        if velocities:
-            want = torch.cat([want, want - predicted[:, step]], -1)
-        torch.testing.assert_close(fed[:, 0] * std + mean, want, atol=1e-4, rtol=0)
+    for step, fed in enumerate(seen[1:]):  # (N, 1, 63): the pose predicted at step
+        torch.testing.assert_close(
+            fed[:, 0] * std + mean, out["human"][:, step].flatten(1), atol=1e-4, rtol=0
+        )
     # Evaluation uses the running statistics the training passes kept, the batch's no more.
     model.eval()
     torch.testing.assert_close(model.human_scale.running_mean, 0.1 * mean, atol=1e-5, rtol=0)

@@ -15,7 +15,7 @@ from descriptors import cache
 from model.hogcn import HOGCN, HOGCNConfig, Variant
 from model.methods import Method, build, descriptor_matrix
 from model.predictor import Predictor
-from model.train import TrainConfig, load_checkpoint, save_checkpoint, train
+from model.train import ADDED_FIELDS, TrainConfig, load_checkpoint, save_checkpoint, train
 
 
 @pytest.fixture(scope="module")
@@ -174,26 +174,30 @@ def test_input_norm_standardises_each_channel_of_each_node(U):
         HOGCNConfig(input_norm="yes")
 
 
-@pytest.mark.parametrize("method", [Method.HOGCN, Method.BASEGCN])
-def test_checkpoints_from_before_input_norm_load_without_it(tmp_path, U, method):
-    """A checkpoint whose configuration predates `input_norm` (no such key) was trained without
-    it: `load_checkpoint` (which prediction and fine-tuning both read it through) gives it with
-    the option off, and the Predictor runs it as saved; a fresh model has it on."""
-    model, cfg = build(method, cache.load(), {"input_norm": False})
-    del cfg["input_norm"]
+@pytest.mark.parametrize("method", [Method.HOGCN, Method.BASEGCN, Method.CTE])
+def test_checkpoints_from_before_an_input_option_load_without_it(tmp_path, U, method):
+    """A checkpoint whose configuration predates an input option that is now the default
+    (`input_norm`; C-TE's `velocity_inputs`: no such key) was trained without it:
+    `load_checkpoint` (which prediction and fine-tuning both read it through) gives it with the
+    option off, and the Predictor runs it as saved; a fresh model has it on."""
+    added = ADDED_FIELDS[method.value]
+    model, cfg = build(method, cache.load(), added)
+    for field in added:
+        del cfg[field]
     path = tmp_path / f"{method.value}.pt"
     save_checkpoint(path, model=model, method=method, model_config=cfg,
                     meta={"descriptor_hash": cache.load().hash})  # fmt: skip
-    assert load_checkpoint(path)["model_config"]["input_norm"] is False
+    assert all(load_checkpoint(path)["model_config"][f] is False for f in added)
     p = Predictor.load(method, path, backend="torch")
-    assert p.model.config.input_norm is False and p.model.human_norm is None
+    assert all(getattr(p.model.config, f) is False for f in added)
     h, k, _ = _inputs(2)
     with torch.inference_mode():
         torch.testing.assert_close(
             p.model(h, k, None, torch.tensor([0, 4])),
             model.eval()(h, k, None, torch.tensor([0, 4])),
         )
-    assert build(method, cache.load())[0].config.input_norm is True
+    fresh = build(method, cache.load())[0].config
+    assert all(getattr(fresh, f) is True for f in added)
 
 
 def test_predictions_move_with_the_lab_frame(tmp_path, U):
