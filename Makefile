@@ -58,12 +58,12 @@ train: $(DATA)/manifest.json
 evaluate: $(DATA)/manifest.json
 	$(BIN)/hogcn eval --data $(DATA) --out results
 
-# HO-GCN and w/o Desc trained without one category and evaluated on it (README, "Results"):
+# HO-GCN, w/o Desc and C-TE trained without one category and evaluated on it (README, "Results"):
 # make hold-out CATEGORY=board (about 30 minutes a seed on 2 cores).
 CATEGORY ?= board
 SEEDS ?= 0 1
 hold-out: $(DATA)/manifest.json
-	for s in $(SEEDS); do for m in hogcn hogcn-nodesc; do \
+	for s in $(SEEDS); do for m in hogcn hogcn-nodesc cte; do \
 	  $(BIN)/hogcn train --model $$m --data $(DATA) --out hold-out/$(CATEGORY)/$$m-seed$$s.pt --seed $$s --hold-out $(CATEGORY) || exit 1; done; done
 	$(BIN)/hogcn eval --checkpoints hold-out/$(CATEGORY) --data $(DATA) --out hold-out/$(CATEGORY)/results --hold-out $(CATEGORY)
 
