@@ -233,4 +233,4 @@ class CAHMP(nn.Module):
             return lambda h, o: (h, o)
         stats_h = self.human_scale.statistics(x_human)
         stats_o = self.object_scale.statistics(x_object)
-        return lambda h, o: (Standardise.apply(h, stats_h), Standardise.apply(o, stats_o))
+        return lambda h, o: (Standardise.scale(h, stats_h), Standardise.scale(o, stats_o))

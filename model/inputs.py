@@ -49,6 +49,7 @@ class Standardise(nn.Module):
         return mean, torch.rsqrt(var + self.eps)
 
     @staticmethod
-    def apply(x: torch.Tensor, stats: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+    def scale(x: torch.Tensor, stats: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+        """x scaled by `statistics` (not `apply`: that is nn.Module's, which it would hide)."""
         mean, inv_std = stats
         return (x - mean) * inv_std

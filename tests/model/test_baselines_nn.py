@@ -222,6 +222,7 @@ def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_con
         )
     # Evaluation uses the running statistics the training passes kept, the batch's no more.
     model.eval()
+    assert model.apply(lambda m: None) is model  # nn.Module.apply still reaches every layer
     torch.testing.assert_close(model.human_scale.running_mean, 0.1 * mean, atol=1e-5, rtol=0)
 
 
