@@ -110,8 +110,9 @@ def register_train(bsub) -> None:
 
 def bench_train(args: argparse.Namespace) -> int:
     """One optimiser step (forward, the loss of Eq. 1, backward, Adam) at the training batch
-    size, on each bundled checkpoint's architecture, and for the HO-GCN variants in both layouts
-    of their graph convolutions; and the epoch it implies on the checkpoint's data: its training
+    size, on each bundled checkpoint's architecture, in fp32 and under bf16 autocast
+    (`TrainConfig.precision`), and for the HO-GCN variants also in the other layout of their
+    graph convolutions; and the epoch it implies on the checkpoint's data: its training
     windows in steps, and its validation pass as `model.train` runs it (an export of the
     weights to ONNX Runtime, then its validation windows in batches; the same for both layouts)."""
     import math
@@ -126,18 +127,19 @@ def bench_train(args: argparse.Namespace) -> int:
     from model.predictor import CHECKPOINTS
     from model.runtime import probe_inputs
     from model.train import (
+        PRECISIONS,
         VAL_BATCH,
         TrainConfig,
         adam,
         load_checkpoint,
         losses,
+        training_forward,
         validation_runner,
     )
 
     folder = Path(args.checkpoints) if args.checkpoints else CHECKPOINTS
     n = TrainConfig().batch_size
-    a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
-    peak_gflops = 2 * 1024**3 / (min(_latency(lambda: a @ b, 10)) / 1e3) / 1e9
+    peaks = {name: _matmul_gflops(dtype) for name, dtype in PRECISIONS.items()}
     val_human, val_keypoints, val_category = probe_inputs(VAL_BATCH)
     human, keypoints, category = probe_inputs(n)
     batch = {
@@ -168,16 +170,20 @@ def bench_train(args: argparse.Namespace) -> int:
         run.close()
         val_batches = math.ceil(doc.get("val_windows", 0) / VAL_BATCH)
         val_s = (val_setup_ms + val_batches * val_p50) / 1e3
-        two = isinstance(model, HOGCN)
-        layouts = {"node-major": True, "channels-first": False} if two else {"-": None}
-        for layout, node_major in layouts.items():
+        # (layout, node_major, precision): each method's own layout in both precisions, and the
+        # HO-GCN variants' other layout in fp32.
+        if isinstance(model, HOGCN):
+            runs = [("node-major", True, "fp32"), ("node-major", True, "bf16"),
+                    ("channels-first", False, "fp32")]  # fmt: skip
+        else:
+            runs = [("-", None, "fp32"), ("-", None, "bf16")]
+        for layout, node_major, precision in runs:
             model.train()
             optimizer = adam(model, TrainConfig().lr)
             kwargs = {} if node_major is None else {"node_major": node_major}
 
-            def step(m=model, o=optimizer, kw=kwargs) -> None:
-                pred = m(batch["human_in"], batch["keypoints_in"], None, batch["category"], **kw)
-                loss, _ = losses(pred, batch)
+            def step(m=model, o=optimizer, kw=kwargs, p=precision) -> None:
+                loss, _ = losses(training_forward(m, batch, p, **kw), batch)
                 o.zero_grad(set_to_none=True)
                 loss.backward()
                 o.step()
@@ -188,34 +194,44 @@ def bench_train(args: argparse.Namespace) -> int:
             p50, _ = _latency(step, args.steps)
             steps = math.ceil(doc.get("train_windows", 0) / n)
             rows.append({
-                "method": method.value, "layout": layout, "mflops_per_step": round(flops / 1e6, 1),
+                "method": method.value, "layout": layout, "precision": precision,
+                "mflops_per_step": round(flops / 1e6, 1),
                 "step_ms_p50": round(p50, 2),
-                "flops_fraction_of_matmul": round(flops / (p50 / 1e3) / (peak_gflops * 1e9), 4),
+                "flops_fraction_of_matmul": round(flops / (p50 / 1e3) / (peaks[precision] * 1e9), 4),
                 "steps_per_epoch": steps, "val_backend": run.backend.value,
                 "val_setup_ms": round(val_setup_ms, 1), "val_ms_p50": round(val_p50, 1),
                 "val_batches": val_batches, "val_s": round(val_s, 2),
                 "epoch_s": round(steps * p50 / 1e3 + val_s, 1),
             })  # fmt: skip
     doc = {
-        "matmul_gflops_fp32": round(peak_gflops, 1),
+        **{f"matmul_gflops_{p}": round(g, 1) for p, g in peaks.items()},
         "threads": torch.get_num_threads(),
         "batch_size": n,
         "methods": rows,
     }
     lines = [
-        f"dense fp32 matmul: {peak_gflops:.1f} GFLOP/s ({torch.get_num_threads()} threads); "
+        f"dense matmul: fp32 {peaks['fp32']:.1f}, bf16 {peaks['bf16']:.1f} GFLOP/s "
+        f"({torch.get_num_threads()} threads; each step's share is of its own precision's); "
         f"one training step at batch {n} (forward, loss, backward, Adam), median of {args.steps}; "
         f"validation as training runs it ({_validation_words(rows)}, then batches of {VAL_BATCH}); "
         "an epoch is both",
-        f"{'method':<14} {'layout':<15} {'MFLOP/step':>11} {'step ms':>8} {'of matmul':>10} "
+        f"{'method':<14} {'layout':<15} {'precision':<9} {'MFLOP/step':>11} {'step ms':>8} {'of matmul':>10} "
         f"{'(steps)':>8} {'val s':>6} {'epoch s':>8}",
     ]
     for r in rows:
-        lines.append(f"{r['method']:<14} {r['layout']:<15} {r['mflops_per_step']:>11,} {r['step_ms_p50']:>8} "
+        lines.append(f"{r['method']:<14} {r['layout']:<15} {r['precision']:<9} {r['mflops_per_step']:>11,} {r['step_ms_p50']:>8} "
                      f"{r['flops_fraction_of_matmul']:>10.1%} {r['steps_per_epoch']:>8} {r['val_s']:>6.1f} "
                      f"{r['epoch_s']:>8}")  # fmt: skip
     emit(doc, as_json=args.json, text="\n".join(lines))
     return 0
+
+
+def _matmul_gflops(dtype) -> float:
+    """GFLOP/s of a dense 1024² matmul in `dtype`, best of 10: what the machine can do at best."""
+    import torch
+
+    a, b = torch.randn(1024, 1024, dtype=dtype), torch.randn(1024, 1024, dtype=dtype)
+    return 2 * 1024**3 / (min(_latency(lambda: a @ b, 10)) / 1e3) / 1e9
 
 
 def _validation_words(rows: list[dict]) -> str:
@@ -252,9 +268,7 @@ def bench_model(args: argparse.Namespace) -> int:
 
     folder = Path(args.checkpoints) if args.checkpoints else CHECKPOINTS
     # A dense matmul of the same precision, in the same run: what the machine can do at best.
-    a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
-    t_mm = min(_latency(lambda: a @ b, 10))
-    peak_gflops = 2 * 1024**3 / (t_mm / 1e3) / 1e9
+    peak_gflops = _matmul_gflops(torch.float32)
     backends = [Backend.TORCH] + ([Backend.ONNX] if onnx_available() else [])
     rows = []
     for method in Method:

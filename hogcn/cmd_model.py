@@ -52,6 +52,11 @@ def register(sub) -> None:
         help="keep this category's windows out of training and validation, for `hogcn eval "
         "--hold-out` (default: none)",
     )  # fmt: skip
+    t.add_argument(
+        "--precision", choices=["fp32", "bf16"], default="fp32",
+        help="the training forward pass in fp32 or under bf16 autocast (default fp32; "
+        "checkpoints, validation and serving are fp32 either way)",
+    )  # fmt: skip
     t.add_argument("--max-minutes", type=float, default=60.0)
     t.add_argument("--json", action="store_true", help="print one JSON document")
     t.set_defaults(run=train)
@@ -130,7 +135,8 @@ def train(args: argparse.Namespace) -> int:
     config = TrainConfig(seed=args.seed, device=args.device, max_epochs=args.max_epochs, patience=args.patience,
                          max_minutes=args.max_minutes, lr=args.lr, split=args.split,
                          lr_drop=args.lr_drop, human_noise=args.human_noise,
-                         carry_person=args.carry_person, hold_out=args.hold_out)  # fmt: skip
+                         carry_person=args.carry_person, hold_out=args.hold_out,
+                         precision=args.precision)  # fmt: skip
     result = run(
         parse_method(args.model),
         args.data,

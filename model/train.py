@@ -34,6 +34,7 @@ CHECKPOINT_VERSION = 1
 ADDED_FIELDS = {m.value: {"input_norm": False} for m in Method if m.graph_network} | {
     Method.CTE.value: {"input_norm": False, "velocity_inputs": False}
 }
+PRECISIONS = {"fp32": torch.float32, "bf16": torch.bfloat16}  # TrainConfig.precision
 VAL_BATCH = 256  # validation's batch size: no gradients to keep, so larger than training's
 
 
@@ -57,6 +58,11 @@ class TrainConfig:
     # paper's; a test of whether the object head can be made to read the object's motion
     # rather than the person's (README, "Results").
     carry_person: float = 0.0
+    # The training forward pass in fp32, or under bf16 autocast (matmuls and convolutions in
+    # bfloat16, batch norms, the loss, the weights and Adam in fp32): on a CPU with AVX-512 BF16
+    # a step takes about a tenth less, epoch for epoch as accurate (README, "Training time").
+    # Validation, checkpoints and serving stay fp32 either way.
+    precision: str = "fp32"
     max_minutes: float = 60.0
     seed: int = 0
     device: str = "auto"
@@ -92,6 +98,10 @@ class TrainConfig:
             raise ValueError(
                 f"TrainConfig.hold_out must be a category ({', '.join(c.value for c in Category)}) "
                 f"or empty, got {self.hold_out!r}"
+            )
+        if self.precision not in PRECISIONS:
+            raise ValueError(
+                f"TrainConfig.precision must be {' or '.join(PRECISIONS)}, got {self.precision!r}"
             )
         if self.device not in ("auto", "cpu", "cuda"):
             raise ValueError(f"TrainConfig.device must be auto, cpu or cuda, got {self.device!r}")
@@ -132,6 +142,16 @@ def carried_people(batch: dict[str, torch.Tensor], share: float) -> dict[str, to
     chosen = torch.rand(len(human), device=human.device) < share
     human = torch.where(chosen[:, None, None, None], carried, human)
     return batch | {"human_in": human, "human_weight": (~chosen).to(human.dtype)}
+
+
+def training_forward(model, batch: dict[str, torch.Tensor], precision: str = "fp32", **kwargs):
+    """The model's predictions for a training batch, in `TrainConfig.precision`; fp32 out.
+    `kwargs` go to the model (`hogcn bench train`: the HO-GCN layouts)."""
+    with torch.autocast(
+        batch["human_in"].device.type, dtype=torch.bfloat16, enabled=precision == "bf16"
+    ):
+        pred = model(batch["human_in"], batch["keypoints_in"], None, batch["category"], **kwargs)
+    return {k: v.float() for k, v in pred.items()}
 
 
 def adam(model: torch.nn.Module, lr: float) -> torch.optim.Adam:
@@ -366,8 +386,7 @@ def train(
                 batch = batch | {"human_in": noisy}
             if config.carry_person:
                 batch = carried_people(batch, config.carry_person)
-            pred = model(batch["human_in"], batch["keypoints_in"], None, batch["category"])
-            loss, logs = losses(pred, batch)
+            loss, logs = losses(training_forward(model, batch, config.precision), batch)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()

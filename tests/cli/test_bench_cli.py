@@ -27,17 +27,22 @@ def test_bench_model_reports_every_learned_method():
         assert row["added_mpjpe_h_mm"] < 1.0, row  # the fast path's added error: under 1 mm
 
 
-def test_bench_train_times_both_layouts_of_the_same_work(tmp_path):
+def test_bench_train_times_both_layouts_and_precisions_of_the_same_work(tmp_path):
     r = hogcn("bench", "train", "--steps", "2", "--json")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["batch_size"] == 32
-    rows = {(row["method"], row["layout"]): row for row in doc["methods"]}
-    assert {m for m, _ in rows} == LEARNED
+    assert doc["matmul_gflops_fp32"] > 0 and doc["matmul_gflops_bf16"] > 0
+    rows = {(row["method"], row["layout"], row["precision"]): row for row in doc["methods"]}
+    assert {m for m, _, _ in rows} == LEARNED
+    for method in ("cte", "cahmp"):
+        assert {k[1:] for k in rows if k[0] == method} == {("-", "fp32"), ("-", "bf16")}
     for method in ("hogcn", "hogcn-nodesc", "basegcn", "hogcn-onehot"):
-        node, first = rows[method, "node-major"], rows[method, "channels-first"]
-        # The same function, so the same multiply-adds in either layout.
-        assert abs(node["mflops_per_step"] / first["mflops_per_step"] - 1) < 0.01, method
+        node, first = rows[method, "node-major", "fp32"], rows[method, "channels-first", "fp32"]
+        bf16 = rows[method, "node-major", "bf16"]
+        # The same function, so the same multiply-adds in either layout and precision.
+        for other in (first, bf16):
+            assert abs(node["mflops_per_step"] / other["mflops_per_step"] - 1) < 0.01, method
         assert node["steps_per_epoch"] > 100 and node["val_batches"] > 10
         # An epoch is its training steps and its validation pass.
         steps_s = node["steps_per_epoch"] * node["step_ms_p50"] / 1e3
@@ -49,14 +54,15 @@ def test_bench_train_times_both_layouts_of_the_same_work(tmp_path):
         # Validation runs as training runs it, on the path Predictor.load() serves, the same
         # for both layouts of the step.
         assert node["val_backend"] == "onnx" and node["val_setup_ms"] > 0, node
-        assert first["val_s"] == node["val_s"], method
-    assert {rows[m, "-"]["val_backend"] for m in ("cte", "cahmp")} == {"torch"}
+        assert first["val_s"] == node["val_s"] == bf16["val_s"], method
+    assert {rows[m, "-", "fp32"]["val_backend"] for m in ("cte", "cahmp")} == {"torch"}
     # The table, on a folder of two checkpoints (the fastest of each kind).
     for name in ("basegcn.pt", "cte.pt"):
         shutil.copy(CHECKPOINTS / name, tmp_path / name)
     text = hogcn("bench", "train", "--steps", "1", "--checkpoints", str(tmp_path))
     assert text.returncode == 0, text.stderr
     lines = text.stdout.splitlines()
-    assert [line.split()[:2] for line in lines[2:]] == [
-        ["basegcn", "node-major"], ["basegcn", "channels-first"], ["cte", "-"]
+    assert [line.split()[:3] for line in lines[2:]] == [
+        ["basegcn", "node-major", "fp32"], ["basegcn", "node-major", "bf16"],
+        ["basegcn", "channels-first", "fp32"], ["cte", "-", "fp32"], ["cte", "-", "bf16"],
     ]  # fmt: skip

@@ -249,8 +249,10 @@ def test_checkpoints_load_weights_only(tmp_path):
         Predictor.load("hogcn", tmp_path / "missing.pt")
 
 
-def test_training_learns_and_beats_zero_velocity(tmp_path):
-    """A few epochs on a tiny synthetic dataset: the loss falls and the model beats zero-velocity."""
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_training_learns_and_beats_zero_velocity(tmp_path, precision):
+    """A few epochs on a tiny synthetic dataset, in either training precision: the loss falls
+    and the model beats zero-velocity."""
     from capture.synth.synthesize import synthesize_dataset
     from capture.windows import Split, SplitMode, load_windows, split_windows
     from model.evaluate import window_errors
@@ -261,9 +263,10 @@ def test_training_learns_and_beats_zero_velocity(tmp_path):
         Method.HOGCN,
         data,
         out,
-        TrainConfig(max_epochs=10, patience=10, seed=0, split="window"),
+        TrainConfig(max_epochs=10, patience=10, seed=0, split="window", precision=precision),
         progress=False,
     )
+    assert load_checkpoint(out)["train_config"]["precision"] == precision
     history = load_checkpoint(out.with_name("hogcn.run") / "last.pt")["history"]
     assert history[-1]["train_loss"] < 0.7 * history[0]["train_loss"], history
     assert result["best_epoch"] >= 1
@@ -481,3 +484,29 @@ def test_carried_people_replace_the_chosen_windows_and_leave_the_human_loss_to_t
     assert logs["mpjpe_h"] == pytest.approx(alone_logs["mpjpe_h"], rel=1e-5)
     with pytest.raises(ValueError, match=r"carry_person must be in \[0, 1\], got 1.5"):
         TrainConfig(carry_person=1.5)
+
+
+def test_bf16_training_forward_computes_in_bfloat16_and_hands_the_loss_fp32(U):
+    """`TrainConfig.precision`: under bf16 the training forward pass runs its convolutions and
+    matmuls in bfloat16 (autocast) and returns fp32 predictions near fp32's; fp32 is untouched;
+    any other precision is refused, named."""
+    from model.train import training_forward
+
+    model = HOGCN(HOGCNConfig(), U).eval()  # eval: no batch-norm statistics change between calls
+    human, keypoints, category = _inputs(4)
+    batch = {"human_in": human, "keypoints_in": keypoints, "category": category}
+    seen = []
+    model.object_in.register_forward_hook(lambda m, i, o: seen.append(o.dtype))
+    with torch.no_grad():
+        plain = model(human, keypoints, None, category)
+        fp32 = training_forward(model, batch, "fp32")
+        bf16 = training_forward(model, batch, "bf16")
+    assert seen == [torch.float32, torch.float32, torch.bfloat16]
+    for k in plain:
+        assert torch.equal(fp32[k], plain[k]), k
+        assert bf16[k].dtype == torch.float32, k
+        scale = float(plain[k].abs().max())
+        error = float((bf16[k] - plain[k]).abs().max())
+        assert 0 < error < 0.05 * scale, (k, error, scale)  # bfloat16 keeps 8 bits of mantissa
+    with pytest.raises(ValueError, match=r"precision must be fp32 or bf16, got 'fp16'"):
+        TrainConfig(precision="fp16")
