@@ -159,10 +159,10 @@ def evaluate_hold_out(
     preds = predictors(checkpoints)
     for m, ps in preds.items():
         for p in ps:
-            if m.learned and p.info.get("hold_out") != category:
+            if m.learned and p.info["hold_out"] != category:
                 raise ValueError(
                     f"checkpoint {p.info['checkpoint']} was trained with hold_out="
-                    f"{p.info.get('hold_out')!r}, not {category!r}: it has seen that category"
+                    f"{p.info['hold_out']!r}, not {category!r}: it has seen that category"
                 )
     w = load_windows(data)
     held = w.categories == category
