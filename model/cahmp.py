@@ -42,6 +42,9 @@ Departures from the paper:
   this project's choices, small enough to train on two CPU cores.
 - `descriptor` and `category` are accepted and ignored: CAHMP is not given the object's dynamic
   descriptors in the HO-GCN paper.
+- `velocity_inputs` (on by default) gives each node the velocities of its joints or
+  keypoints beside their positions, as the graph networks and C-TE take them; Corona et al.
+  feed positions alone.
 - `input_norm` standardises each input feature by the observed frames' statistics (the
   batch's in training, running ones after) and scales the fed-back predicted frames by the
   same, as the graph networks standardise their inputs; the HO-GCN paper does not say how it
@@ -63,8 +66,9 @@ import torch
 from torch import nn
 
 from capture.skeleton import LEFT_HAND, RIGHT_HAND
+from capture.windows import SAMPLE_S
 from model.geometry import apply_delta
-from model.inputs import Standardise, flag
+from model.inputs import Standardise, flag, velocity
 
 NODES = 2  # the human, the object
 
@@ -87,9 +91,16 @@ class CAHMPConfig:
     # standardised by the observed frames' statistics, the fed-back predicted frames by the same
     # ones, as the graph networks' `input_norm` standardises theirs (README, "Results").
     input_norm: bool = False
+    # Each node's features with the velocities of its joints or keypoints, in m/s (a frame's
+    # difference over its 0.1 s), the motion GRU's input too; a fed-back frame's from the
+    # frame before it. On the scale of the positions (about a metre) with no statistics, so
+    # that a fed-back step is scaled by a constant, not by the observed steps' spread
+    # (README, "Results"). Checkpoints saved before it was the default load with it off.
+    velocity_inputs: bool = True
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "input_norm", flag("CAHMPConfig.input_norm", self.input_norm))
+        for name in ("input_norm", "velocity_inputs"):
+            object.__setattr__(self, name, flag(f"CAHMPConfig.{name}", getattr(self, name)))
         for name in (
             "n_joints",
             "n_keypoints",
@@ -135,14 +146,17 @@ class CAHMP(nn.Module):
         super().__init__()
         self.config = c = config
         d = c.node_dim
-        human_in = 3 * c.n_joints
-        object_in = 3 * c.n_keypoints * 3  # keypoints, offsets to the left and the right hand
+        human_out = 3 * c.n_joints
+        # The joints (and their velocities); the keypoints, their offsets to the left and the
+        # right hand (and the keypoints' velocities).
+        human_in = human_out * (2 if c.velocity_inputs else 1)
+        object_in = 3 * c.n_keypoints * (4 if c.velocity_inputs else 3)
         self.embed_human = nn.Sequential(nn.Linear(human_in, d), nn.ELU(), nn.Linear(d, d))
         self.embed_object = nn.Sequential(nn.Linear(object_in, d), nn.ELU(), nn.Linear(d, d))
         self.attention = GraphAttention(d)
         self.context_rnn = nn.GRU(d, c.context_hidden, batch_first=True)
         self.motion_rnn = nn.GRU(human_in, c.motion_hidden, batch_first=True)
-        self.human_head = nn.Linear(c.motion_hidden + c.context_hidden, human_in)
+        self.human_head = nn.Linear(c.motion_hidden + c.context_hidden, human_out)
         self.object_head = nn.Linear(c.context_hidden, 6 + 1)  # Δ increment, moving logit
         self.human_scale = Standardise(human_in) if c.input_norm else None
         self.object_scale = Standardise(object_in) if c.input_norm else None
@@ -151,16 +165,23 @@ class CAHMP(nn.Module):
                 head.weight.mul_(c.output_init_scale)
                 head.bias.zero_()
 
-    @staticmethod
-    def features(pose: torch.Tensor, keypoints: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def features(
+        self, pose: torch.Tensor, keypoints: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """The human node's features (its joints) and the object node's (its keypoints and
-        their offsets to both hands), each frame.
+        their offsets to both hands), each frame; with `velocity_inputs` the joints' and the
+        keypoints' velocities too, in m/s (the first frame's zero).
 
-        Shape: pose (N, T, V_h, 3), keypoints (N, T, V_o, 3) → (N, T, 3·V_h), (N, T, 9·V_o).
+        Shape: pose (N, T, V_h, 3), keypoints (N, T, V_o, 3) → (N, T, F_h), (N, T, F_o).
         """
         hands = torch.stack([pose[:, :, LEFT_HAND], pose[:, :, RIGHT_HAND]], 2)  # (N, T, 2, 3)
         offsets = keypoints[:, :, None] - hands[:, :, :, None]  # (N, T, 2, V_o, 3)
-        return pose.flatten(2), torch.cat([keypoints.flatten(2), offsets.flatten(2)], -1)
+        joints, points = pose.flatten(2), keypoints.flatten(2)
+        x_human, x_object = joints, torch.cat([points, offsets.flatten(2)], -1)
+        if self.config.velocity_inputs:
+            x_human = torch.cat([joints, velocity(joints, 1) / SAMPLE_S], -1)
+            x_object = torch.cat([x_object, velocity(points, 1) / SAMPLE_S], -1)
+        return x_human, x_object
 
     def contexts(self, x_human: torch.Tensor, x_object: torch.Tensor) -> torch.Tensor:
         """Node contexts of the human–object graph at each frame, from the nodes' features
@@ -199,11 +220,13 @@ class CAHMP(nn.Module):
 
         pose = pose_seq[:, -1].flatten(1)  # (N, 3·V_h), frame K
         kp_K = kp_seq[:, -1]  # (N, V_o, 3)
+        kp = kp_seq[:, -1:]  # (N, 1, V_o, 3)
         delta = human.new_zeros(N, 6)
         last_ctx = ctx[:, -1:]  # (N, 1, 2, D)
         poses, deltas, logits = [], [], []
         for step in range(c.n_future):
             s_nodes = s[0].view(N, NODES, -1)  # (N, 2, H_c)
+            previous_pose, previous_kp = pose, kp
             pose = pose + self.human_head(torch.cat([m[0], s_nodes[:, 0]], -1))
             obj = self.object_head(s_nodes[:, 1])  # (N, 7)
             delta = delta + obj[:, :6]
@@ -212,9 +235,12 @@ class CAHMP(nn.Module):
             logits.append(obj[:, 6])
             if step == c.n_future - 1:
                 break
-            # Feed the prediction back for the next frame, scaled as the observed ones were.
+            # Feed the prediction back for the next frame, scaled as the observed ones were
+            # (its velocities: from the frame before it).
             kp = apply_delta(kp_K, delta[:, None])  # (N, 1, V_o, 3)
-            x_human, x_object = scaled(*self.features(pose.view(N, 1, V, 3), kp))
+            two_poses = torch.stack([previous_pose, pose], 1).view(N, 2, V, 3)
+            x_human, x_object = self.features(two_poses, torch.cat([previous_kp, kp], 1))
+            x_human, x_object = scaled(x_human[:, -1:], x_object[:, -1:])
             if c.update_context:
                 last_ctx = self.contexts(x_human, x_object)  # (N, 1, 2, D)
             _, s = self.context_rnn(last_ctx.transpose(1, 2).reshape(N * NODES, 1, d), s)

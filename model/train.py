@@ -32,7 +32,8 @@ CHECKPOINT_VERSION = 1
 # Model configuration fields that became the default after checkpoints were saved without them
 # (and trained with them off), per method: such a checkpoint loads with them off.
 ADDED_FIELDS = {m.value: {"input_norm": False} for m in Method if m.graph_network} | {
-    Method.CTE.value: {"input_norm": False, "velocity_inputs": False}
+    Method.CTE.value: {"input_norm": False, "velocity_inputs": False},
+    Method.CAHMP.value: {"velocity_inputs": False},
 }
 PRECISIONS = {"fp32": torch.float32, "bf16": torch.bfloat16}  # TrainConfig.precision
 VAL_BATCH = 256  # validation's batch size: no gradients to keep, so larger than training's

@@ -15,9 +15,12 @@ MODELS = {
     "cte-positions": lambda: CTE(CTEConfig(input_norm=False, velocity_inputs=False)),
     "cahmp": lambda: CAHMP(CAHMPConfig()),
     "cahmp-frozen": lambda: CAHMP(CAHMPConfig(update_context=False)),
+    "cahmp-positions": lambda: CAHMP(CAHMPConfig(velocity_inputs=False)),
     "cte-input-norm": lambda: CTE(CTEConfig(velocity_inputs=False)),
-    "cahmp-input-norm": lambda: CAHMP(CAHMPConfig(input_norm=True)),
-    "cahmp-frozen-input-norm": lambda: CAHMP(CAHMPConfig(update_context=False, input_norm=True)),
+    "cahmp-input-norm": lambda: CAHMP(CAHMPConfig(input_norm=True, velocity_inputs=False)),
+    "cahmp-frozen-input-norm": lambda: CAHMP(
+        CAHMPConfig(update_context=False, input_norm=True, velocity_inputs=False)
+    ),
 }
 
 
@@ -200,17 +203,26 @@ def test_cte_velocity_inputs_are_frame_differences():
     assert (x[:, 3:, :, 0] == 0).all()
 
 
+def _motion_gru_inputs(config: CAHMPConfig, training: bool):
+    """A CAHMP of `config` run on `batch()`: the model, the batch, its outputs, and what its
+    motion GRU was given at each call (the observed frames, then each fed-back frame)."""
+    torch.manual_seed(0)
+    model = CAHMP(config).train(training)
+    seen = []
+    model.motion_rnn.register_forward_hook(lambda m, i, o: seen.append(i[0]))
+    b = batch()
+    return model, b, run(model, b), seen
+
+
 @pytest.mark.parametrize("update_context", [True, False])
 def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_context):
     """The observed frames reach the node embeddings and the motion GRU standardised; each
     predicted frame fed back is scaled by the same statistics, so undoing that scaling gives
     back the pose the model just predicted."""
-    torch.manual_seed(0)
-    model = CAHMP(CAHMPConfig(input_norm=True, update_context=update_context)).train()
-    seen = []
-    model.motion_rnn.register_forward_hook(lambda m, i, o: seen.append(i[0]))
-    b = batch()
-    out = run(model, b)
+    model, b, out, seen = _motion_gru_inputs(
+        CAHMPConfig(input_norm=True, velocity_inputs=False, update_context=update_context),
+        training=True,
+    )
     observed = seen[0]  # (N, 10, 63)
     _standardised(observed, (0, 1))
     raw = b["human"].permute(0, 2, 3, 1).flatten(2)
@@ -224,6 +236,28 @@ def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_con
     model.eval()
     assert model.apply(lambda m: None) is model  # nn.Module.apply still reaches every layer
     torch.testing.assert_close(model.human_scale.running_mean, 0.1 * mean, atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("update_context", [True, False])
+def test_cahmp_velocity_inputs_are_in_metres_a_second_and_fed_back_from_the_frame_before(
+    update_context,
+):
+    """`velocity_inputs`: the motion GRU reads each observed frame's joints and their velocity
+    over the 0.1 s since the frame before (zero for the first frame), and each fed-back frame
+    its predicted pose and the velocity from the pose before it: frame K's for the first."""
+    _, b, out, seen = _motion_gru_inputs(CAHMPConfig(update_context=update_context), training=False)
+    joints = b["human"].permute(0, 2, 3, 1).flatten(2)  # (N, 10, 63)
+    observed = seen[0]  # (N, 10, 126)
+    torch.testing.assert_close(observed[..., :63], joints)
+    torch.testing.assert_close(observed[:, 1:, 63:], joints.diff(dim=1) / 0.1)
+    assert (observed[:, 0, 63:] == 0).all()
+    poses = torch.cat([joints[:, -1:], out["human"].flatten(2)], 1)  # frame K, then predicted
+    assert len(seen) == 10
+    for step, fed in enumerate(seen[1:]):  # (N, 1, 126): the pose predicted at step
+        torch.testing.assert_close(fed[:, 0, :63], poses[:, step + 1])
+        torch.testing.assert_close(
+            fed[:, 0, 63:], (poses[:, step + 1] - poses[:, step]) / 0.1, atol=1e-4, rtol=0
+        )
 
 
 def test_small_enough_for_cpu_training():

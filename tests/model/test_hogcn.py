@@ -174,10 +174,10 @@ def test_input_norm_standardises_each_channel_of_each_node(U):
         HOGCNConfig(input_norm="yes")
 
 
-@pytest.mark.parametrize("method", [Method.HOGCN, Method.BASEGCN, Method.CTE])
+@pytest.mark.parametrize("method", [Method.HOGCN, Method.BASEGCN, Method.CTE, Method.CAHMP])
 def test_checkpoints_from_before_an_input_option_load_without_it(tmp_path, U, method):
     """A checkpoint whose configuration predates an input option that is now the default
-    (`input_norm`; C-TE's `velocity_inputs`: no such key) was trained without it:
+    (`input_norm`; C-TE's and CAHMP's `velocity_inputs`: no such key) was trained without it:
     `load_checkpoint` (which prediction and fine-tuning both read it through) gives it with the
     option off, and the Predictor runs it as saved; a fresh model has it on."""
     added = ADDED_FIELDS[method.value]
