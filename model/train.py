@@ -149,7 +149,7 @@ def training_forward(model, batch: dict[str, torch.Tensor], precision: str = "fp
     """The model's predictions for a training batch, in `TrainConfig.precision`; fp32 out.
     `kwargs` go to the model (`hogcn bench train`: the HO-GCN layouts)."""
     with torch.autocast(
-        batch["human_in"].device.type, dtype=torch.bfloat16, enabled=precision == "bf16"
+        batch["human_in"].device.type, dtype=PRECISIONS[precision], enabled=precision != "fp32"
     ):
         pred = model(batch["human_in"], batch["keypoints_in"], None, batch["category"], **kwargs)
     return {k: v.float() for k, v in pred.items()}
