@@ -105,7 +105,7 @@ def register(sub) -> None:
     pr.add_argument(
         "--neighbours", type=Path, default=None, metavar="DATA",
         help="also find the synthetic windows of this dataset that the method takes each real "
-        "window for, in its object head's features (model.probe.neighbours; HO-GCN variants)",
+        "window for, in its object head's features (model.probe.neighbours)",
     )  # fmt: skip
     pr.add_argument(
         "--kinematics", type=Path, default=None, metavar="DATA",
@@ -116,6 +116,13 @@ def register(sub) -> None:
         "--still-object", type=Path, default=None, metavar="DATA",
         help="also predict this synthetic dataset's test windows whose object moves, with the "
         "object's observed keypoints held still (model.probe.still_object)",
+    )  # fmt: skip
+    pr.add_argument(
+        "--held-out", type=Path, default=None, metavar="DATA",
+        help="also say how far the category the checkpoint was trained without (`hogcn train "
+        "--hold-out`) lies from its training windows of this dataset in the object head's "
+        "features, and what it predicts for that category's still objects "
+        "(model.probe.category_distance)",
     )  # fmt: skip
     pr.add_argument(
         "--windows", action="store_true",
@@ -232,11 +239,17 @@ def probe(args: argparse.Namespace) -> int:
     if not files:
         raise UsageError("no released take given (--real) or found in shared/data/real")
     predictor = Predictor.load(args.method, checkpoint=args.checkpoint)
-    if args.neighbours is not None:  # before any work, not after the plain probe
-        try:
-            check_features(predictor)
-        except ValueError as e:
-            raise UsageError(f"--neighbours: {e}") from None
+    for flag, value in (("--neighbours", args.neighbours), ("--held-out", args.held_out)):
+        if value is not None:  # before any work, not after the plain probe
+            try:
+                check_features(predictor)
+            except ValueError as e:
+                raise UsageError(f"{flag}: {e}") from None
+    if args.held_out is not None and not predictor.info["hold_out"]:
+        raise UsageError(
+            f"--held-out: checkpoint {predictor.info['checkpoint']} was trained on every "
+            "category; give one trained with `hogcn train --hold-out CATEGORY`"
+        )
     synthetic = load_windows(args.transplant) if args.transplant is not None else None
     nearest = load_windows(args.neighbours) if args.neighbours is not None else None
     moving = load_windows(args.kinematics) if args.kinematics is not None else None
@@ -284,5 +297,36 @@ def probe(args: argparse.Namespace) -> int:
             raise UsageError(f"--still-object: {args.still_object}'s test split: {e}") from None
         doc["still_object"] = still
         texts.append(still_object_table(still, doc["method"]))
+    if args.held_out is not None:
+        texts.append(_held_out(predictor, args.held_out, doc))
     emit(doc, as_json=args.json, text="\n\n".join(texts))
     return 0
+
+
+def _held_out(predictor, data: Path, doc: dict) -> str:
+    """`hogcn probe --held-out DATA`: `model.probe.category_distance` against the checkpoint's own
+    training windows of DATA (the split it was trained with, less its held-out category)."""
+    import numpy as np
+
+    from capture.windows import Split, SplitMode, load_windows, split_windows
+    from hogcn.cli import UsageError
+    from model.probe import category_distance, category_distance_table
+    from model.train import data_hash
+
+    info = predictor.info
+    w = load_windows(data)  # refuses a folder that is not a dataset
+    if data_hash(data) != info["data_hash"]:
+        raise UsageError(
+            f"--held-out: {data} is not the dataset checkpoint {info['checkpoint']} was trained "
+            f"on (data hash {data_hash(data)}, the checkpoint's {info['data_hash']})"
+        )
+    splits = split_windows(w, SplitMode(info["split"]))
+    held = w.categories == info["hold_out"]
+    reference = np.flatnonzero((splits == Split.TRAIN) & ~held)
+    seen = np.flatnonzero((splits == Split.TEST) & ~held)
+    try:
+        r = category_distance(predictor, w, info["hold_out"], reference, seen)
+    except ValueError as e:
+        raise UsageError(f"--held-out: {e}") from None
+    doc["held_out"] = r
+    return category_distance_table(r, doc["method"])

@@ -122,7 +122,8 @@ class Predictor:
         info = {"name": method.value, "checkpoint": str(path), "epoch": doc.get("epoch"),
                 "data_hash": doc.get("data_hash"), "descriptor_hash": doc.get("descriptor_hash"),
                 "val_metrics": doc.get("val_metrics"), "backend": run.backend.value,
-                "hold_out": (doc.get("train_config") or {}).get("hold_out", "")}  # fmt: skip
+                "hold_out": (doc.get("train_config") or {}).get("hold_out", ""),
+                "split": (doc.get("train_config") or {}).get("split", "take")}  # fmt: skip
         return cls(method, model, info, run)
 
     @torch.inference_mode()

@@ -25,7 +25,12 @@ between them, so that the real person pushes a synthetic object's motion and a s
 person the real one's.
 
 `neighbours` asks what the method takes each real window for: the synthetic windows nearest
-to it in what the object head reads (HO-GCN variants), with their motion and travel.
+to it in what the object head reads, with their motion and travel.
+
+`category_distance` asks the same of a category the method was never trained on
+(`hogcn train --hold-out`): how far its windows lie from every training window in what the
+object head reads, against how far the other categories' test windows lie, and how far the
+method moves the category's objects that stay still.
 
 `still_object` holds the object still in synthetic windows: how much a method's object
 prediction loses when the object's observed motion is taken from it (its keypoints held at
@@ -53,6 +58,7 @@ ARMS = tuple(f"{s}{j}" for s in "LR" for j in ("Shoulder", "UArm", "FArm", "Hand
 UPPER = tuple(JOINT[n] for n in ("Ab", "Chest", "Neck", "Head", *ARMS))
 STEADY_MPS = 0.3  # windows whose object moves at least this fast at frame K
 TRANSPLANT_MAX_MPS = 0.6  # synthetic partners no faster than this at frame K
+STILL_MM = 10  # an object that travels less than this over the next second stays still
 
 
 def held_still(x: np.ndarray) -> np.ndarray:
@@ -353,16 +359,25 @@ TREND_MPS = 0.05  # … beyond this is speeding up or slowing down
 
 def check_features(predictor) -> None:
     """Refuse, naming the method, a predictor whose features `features` cannot read."""
-    if predictor.model is None or not hasattr(predictor.model, "object_head"):
+    if predictor.model is None:
         raise ValueError(
             f"method {predictor.method.value!r} has no object head to read features from; "
-            "neighbours work for hogcn, hogcn-nodesc, hogcn-onehot and basegcn"
+            "features work for the learned methods"
         )
 
 
+def _head(model):
+    """The module whose input, on its first call of a forward pass, is what the object head
+    reads: the HO-GCN variants' and CAHMP's object head (CAHMP calls it once a future frame;
+    the first call reads the object node's state after the 10 observed frames), C-TE's decoder
+    (its bottleneck, which the human's joints are decoded from too)."""
+    return model.object_head if hasattr(model, "object_head") else model.decoder
+
+
 def features(predictor, human: np.ndarray, keypoints: np.ndarray, objects) -> np.ndarray:
-    """What an HO-GCN variant's object head reads for each window: the ST-fusion features and
-    the weighted descriptor (or keypoints), concatenated: (N, F). Observed frames, world frame."""
+    """What a learned method's object head reads for each window (`_head`): for the HO-GCN
+    variants the ST-fusion features and the weighted descriptor (or keypoints), concatenated:
+    (N, F). Observed frames, world frame."""
     import torch
 
     from model.prepare import category_indices, observed_inputs
@@ -372,12 +387,15 @@ def features(predictor, human: np.ndarray, keypoints: np.ndarray, objects) -> np
     h, k, _ = observed_inputs(human[:, :OBSERVED], keypoints[:, :OBSERVED])
     category = torch.from_numpy(category_indices(objects))
     out: list[torch.Tensor] = []
-    hook = model.object_head.register_forward_hook(lambda m, inputs, y: out.append(inputs[0]))
+    calls: list[torch.Tensor] = []
+    hook = _head(model).register_forward_hook(lambda m, inputs, y: calls.append(inputs[0]))
     try:
         model.eval()
         with torch.no_grad():
             for s in range(0, len(h), 512):
+                calls.clear()
                 model(h[s : s + 512], k[s : s + 512], None, category[s : s + 512])
+                out.append(calls[0])
     finally:
         hook.remove()
     return torch.cat(out).numpy()
@@ -466,6 +484,80 @@ def neighbours_table(result: dict, method: str) -> str:
             f"{r['true_mm']:5.0f} {r['predicted_mm']:5.0f}  │ {n['speed_mps']:6.2f} "
             f"{n['trend_mps']:+6.2f} {n['slowing']:5.0%} {n['speeding_up']:6.0%} "
             f"{n['true_mm']:5.0f} {n['predicted_mm']:5.0f}"
+        )
+    return "\n".join(rows)
+
+
+def category_distance(predictor, synthetic: Windows, category: str, reference: np.ndarray,
+                      seen: np.ndarray) -> dict:  # fmt: skip
+    """How new a category is to a method trained without it (`hogcn train --hold-out`), in the
+    method's own terms: how far its windows lie from the training windows in what the object
+    head reads (`features`, standardised over the training windows), against how far windows
+    of the trained categories that it never saw lie; and what it predicts for the objects that
+    stay still.
+
+    `reference`: indices of the windows it was trained on; `seen`: indices of windows of the
+    trained categories it was not trained on (their test split). Per group, the category's
+    windows and the `seen` ones, each at rest at frame K: the median distance of a window to its
+    nearest training window, as a multiple of the `seen` group's; and over its windows whose
+    object stays still (travels under `STILL_MM` over the next second), the predicted travel
+    of the object's centre at each future frame (mm; mean over windows)."""
+    import torch
+
+    check_features(predictor)
+    category = resolve_category(category).value
+    reference, seen = np.asarray(reference), np.asarray(seen)
+    if category in set(synthetic.categories[reference]):
+        raise ValueError(f"the training windows hold {category!r}: the method has seen it")
+    groups = {category: np.flatnonzero((synthetic.categories == category) & synthetic.at_rest),
+              "seen": seen[synthetic.at_rest[seen]]}  # fmt: skip
+    for name, idx in groups.items():
+        if not len(idx):
+            raise ValueError(f"no window at rest at frame K in the group {name!r}")
+
+    def feats(idx: np.ndarray) -> np.ndarray:
+        w = synthetic.subset(idx)
+        return features(predictor, w.human, w.keypoints, list(w.objects))
+
+    ref = feats(reference)
+    mean, scale = ref.mean(0), ref.std(0) + 1e-6
+    ref_t = torch.from_numpy((ref - mean) / scale)
+    out: dict = {"category": category, "training_windows": len(reference), "groups": {}}
+    for name, idx in groups.items():
+        q = torch.from_numpy((feats(idx) - mean) / scale)
+        nearest = torch.cat([torch.cdist(part, ref_t).min(1).values for part in q.split(1024)])
+        w = synthetic.subset(idx)
+        still = _true_travel_mm(w.keypoints) < STILL_MM
+        travel = None
+        if still.any():
+            p = predictor.predict(w.human[still, :OBSERVED], w.keypoints[still, :OBSERVED],
+                                  list(w.objects[still]))  # fmt: skip
+            centre = p.object_keypoints.mean(2) - w.keypoints[still, K].mean(1)[:, None]
+            travel = (1000 * np.linalg.norm(centre, axis=-1).mean(0)).tolist()
+        out["groups"][name] = {
+            "windows": len(idx),
+            "median_distance": float(nearest.median()),
+            "still_windows": int(still.sum()),
+            "still_predicted_mm": travel,
+        }
+    typical = out["groups"]["seen"]["median_distance"]
+    for g in out["groups"].values():
+        g["distance"] = g["median_distance"] / typical
+    return out
+
+
+def category_distance_table(result: dict, method: str) -> str:
+    """`category_distance` as plain text."""
+    rows = [f"{method}, trained without {result['category']}: windows at rest at frame K against "
+            f"its {result['training_windows']} training windows (dist: median distance to the "
+            "nearest in the object head's features, × the trained categories' unseen windows'); "
+            f"travel (mm) predicted at 0.1 … 1.0 s for the objects that stay still",
+            f"{'group':<10} {'windows':>7} {'dist':>5} {'still':>6}  travel"]  # fmt: skip
+    for name, g in result["groups"].items():
+        label = result["category"] if name == result["category"] else "trained"
+        travel = " ".join(f"{x:4.0f}" for x in g["still_predicted_mm"] or [])
+        rows.append(
+            f"{label:<10} {g['windows']:>7} {g['distance']:5.1f} {g['still_windows']:>6}  {travel}"
         )
     return "\n".join(rows)
 

@@ -119,6 +119,24 @@ def test_a_held_out_category_stays_out_of_training_and_is_evaluated_alone(data, 
     )
     assert "--real take.data" in r.stderr and not (tmp_path / "x").exists()
 
+    # `hogcn probe --held-out`: how far the category lies from the checkpoint's training windows.
+    probe = [sys.executable, "-m", "hogcn", "probe", "--json", "--held-out"]
+    r = subprocess.run([*probe, str(data), "--checkpoint", str(ckpts / "hogcn.pt")],
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    far = json.loads(r.stdout)["held_out"]
+    assert far["category"] == category and set(far["groups"]) == {category, "seen"}
+    assert far["training_windows"] == summary["train_windows"]
+    assert far["groups"][category]["windows"] == (held & w.at_rest).sum()
+    assert far["groups"]["seen"]["distance"] == 1.0 and far["groups"][category]["distance"] > 0
+    r = subprocess.run([*probe, str(data)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "--held-out: checkpoint" in r.stderr and "was trained on every category" in r.stderr
+    other = synthesize_dataset(tmp_path / "other", n_takes=1, seed=3, workers=1).parent
+    r = subprocess.run([*probe, str(other), "--checkpoint", str(ckpts / "hogcn.pt")],
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 2 and f"--held-out: {other} is not the dataset checkpoint" in r.stderr
+
     seen = tmp_path / "seen"
     seen.mkdir()
     shutil.copy(CHECKPOINTS / "hogcn.pt", seen / "hogcn.pt")

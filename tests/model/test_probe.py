@@ -14,8 +14,11 @@ from model.probe import (
     PAIRINGS,
     PARTS,
     PROBES,
+    STILL_MM,
     UPPER,
     _relabellings,
+    category_distance,
+    category_distance_table,
     kinematic_matches,
     kinematics_table,
     neighbours,
@@ -210,13 +213,16 @@ def test_a_method_that_ignores_the_person_is_unmoved_by_a_transplant(real_window
         transplant(Predictor.load("constant-velocity"), real_windows, "chair1", table_pushes)
 
 
-def test_a_synthetic_window_is_its_own_nearest_neighbour(real_windows, table_pushes):
+@pytest.mark.parametrize("method", ["hogcn", "cte", "cahmp"])
+def test_a_synthetic_window_is_its_own_nearest_neighbour(real_windows, table_pushes, method):
     """Fed back as if it were real, a synthetic window finds itself (distance 0, its own speed,
-    trend and travel); the real take's windows all get a finite distance and neighbours."""
+    trend and travel); the real take's windows all get a finite distance and neighbours. The
+    features are each method's own: the HO-GCN variants' and CAHMP's object head, C-TE's
+    decoder."""
     w = table_pushes
     i = int(np.argmax(np.linalg.norm(np.diff(w.keypoints[:, 8:10].mean(2), axis=1), axis=-1)))
     one = {"human": w.human[i : i + 1], "keypoints": w.keypoints[i : i + 1]}
-    hogcn = Predictor.load("hogcn")
+    hogcn = Predictor.load(method)
     r = neighbours(hogcn, one, str(w.objects[i]), w, k=1)
     (row,) = r["windows"]
     assert row["distance"] < 0.01 and r["typical_distance"] > 0  # cdist rounds at ~1e-3
@@ -228,8 +234,8 @@ def test_a_synthetic_window_is_its_own_nearest_neighbour(real_windows, table_pus
     assert len(r["windows"]) == 18 and r["synthetic_windows"] == len(w)
     assert all(np.isfinite(x["distance"]) and 0 <= x["neighbours"]["slowing"] <= 1
                for x in r["windows"])  # fmt: skip
-    with pytest.raises(ValueError, match="'cte' has no object head"):
-        neighbours(Predictor.load("cte"), real_windows, "table1", w)
+    with pytest.raises(ValueError, match="'constant-velocity' has no object head"):
+        neighbours(Predictor.load("constant-velocity"), real_windows, "table1", w)
 
 
 def test_the_command_prints_neighbours(table_push_dir):
@@ -246,11 +252,68 @@ def test_the_command_prints_neighbours(table_push_dir):
 def test_the_command_refuses_neighbours_of_a_method_without_features(tmp_path):
     # Refused before any work: the folder is not even read.
     out = subprocess.run(
-        [sys.executable, "-m", "hogcn", "probe", "--method", "cte", "--neighbours", str(tmp_path)],
+        [sys.executable, "-m", "hogcn", "probe", "--method", "zero-velocity", "--neighbours",
+         str(tmp_path)],
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
-    assert out.returncode == 2 and "--neighbours" in out.stderr and "'cte'" in out.stderr
+    assert out.returncode == 2 and "--neighbours" in out.stderr and "'zero-velocity'" in out.stderr
     assert "Traceback" not in out.stderr and out.stdout == ""
+
+
+def _with_copies(w, index: np.ndarray, instance: str, lift_m: float):
+    """`w` and copies of its windows `index` as one more take, of `instance`, the object's
+    keypoints raised by `lift_m`."""
+    from capture.windows import Windows
+
+    def more(a, b):
+        return np.concatenate([a, b])
+
+    return Windows(
+        human=more(w.human, w.human[index]),
+        keypoints=more(w.keypoints, w.keypoints[index] + np.float32([0, 0, lift_m])),
+        delta=more(w.delta, w.delta[index]), moving=more(w.moving, w.moving[index]),
+        at_rest=more(w.at_rest, w.at_rest[index]),
+        take=more(w.take, np.full(len(index), len(w.take_names), w.take.dtype)),
+        start_s=more(w.start_s, w.start_s[index]), take_names=(*w.take_names, "copy"),
+        take_objects=(*w.take_objects, instance), take_actions=(*w.take_actions, "copy"),
+        take_actors=(*w.take_actors, "copy"),
+    )  # fmt: skip
+
+
+def test_a_category_lies_as_far_as_its_windows_do_from_the_training_ones(table_pushes):
+    """Trained on take 0, CAHMP (which reads no category) finds copies of take 1's windows
+    relabelled as boxes exactly as far away as take 1's own, and predicts the same for them; with
+    the copies' keypoints raised by a metre they lie farther. A category among the training
+    windows is refused."""
+    cahmp = Predictor.load("cahmp")
+    reference, seen = np.flatnonzero(table_pushes.take == 0), np.flatnonzero(table_pushes.take == 1)
+    same = category_distance(
+        cahmp, _with_copies(table_pushes, seen, "box7", 0.0), "box", reference, seen
+    )
+    groups = same["groups"]
+    assert same["category"] == "box" and same["training_windows"] == len(reference)
+    assert groups["box"]["windows"] == groups["seen"]["windows"] == table_pushes.at_rest[seen].sum()
+    assert groups["box"]["distance"] == pytest.approx(1.0) and groups["seen"]["distance"] == 1.0
+    still = (
+        np.linalg.norm(
+            table_pushes.keypoints[seen, -1].mean(1) - table_pushes.keypoints[seen, 9].mean(1),
+            axis=-1,
+        )
+        < STILL_MM / 1000
+    )
+    assert groups["box"]["still_windows"] == (still & table_pushes.at_rest[seen]).sum() > 0
+    assert groups["box"]["still_predicted_mm"] == pytest.approx(groups["seen"]["still_predicted_mm"],
+                                                                 abs=1e-3)  # fmt: skip
+    raised = category_distance(
+        cahmp, _with_copies(table_pushes, seen, "box7", 1.0), "box", reference, seen
+    )
+    assert raised["groups"]["box"]["distance"] > 2
+    text = category_distance_table(raised, "cahmp")
+    assert "trained without box" in text and f"{len(reference)} training windows" in text
+    with pytest.raises(ValueError, match="the training windows hold 'table'"):
+        category_distance(cahmp, table_pushes, "table", reference, seen)
+    with pytest.raises(ValueError, match="'constant-velocity' has no object head"):
+        category_distance(Predictor.load("constant-velocity"), table_pushes, "box", reference, seen)
 
 
 def _moving_tables(speeds_and_future_steps: list[tuple[float, float]]):
