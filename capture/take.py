@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from capture.files import replacing
 from capture.objects import CATALOGUE, NUM_KEYPOINTS, Category
 from capture.skeleton import NUM_JOINTS, BoneTolerance, worst_bone
 
@@ -213,9 +214,8 @@ def save(take: Take, path: str | Path) -> Path:
     }
     if take.contact is not None:
         arrays["contact"] = take.contact
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    tmp.replace(path)
+    with replacing(path) as tmp:
+        np.savez_compressed(tmp, **arrays)
     return path
 
 
@@ -257,8 +257,13 @@ def load(path: str | Path, *, check: bool = True) -> Take:
 
 def take_files(directory: str | Path) -> list[Path]:
     """The take files of a dataset folder, sorted: its `.npz` files less the windows cache
-    (`capture.windows.load_windows`) that training and evaluation leave beside them."""
-    return [p for p in sorted(Path(directory).glob("*.npz")) if not p.name.startswith(CACHE_PREFIX)]
+    (`capture.windows.load_windows`) that training and evaluation leave beside them and the
+    hidden files of writes under way (`capture.files.replacing`)."""
+    return [
+        p
+        for p in sorted(Path(directory).glob("*.npz"))
+        if not p.name.startswith((CACHE_PREFIX, "."))
+    ]
 
 
 def write_manifest(directory: str | Path, extra: dict | None = None) -> Path:

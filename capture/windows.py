@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from capture import geometry as g
+from capture.files import replacing
 from capture.objects import resolve_category
 from capture.take import CACHE_PREFIX, MANIFEST, Take, load, read_manifest, take_files
 
@@ -216,14 +217,14 @@ def load_windows(directory: str | Path) -> Windows:
         for k in ("take_names", "take_objects", "take_actions", "take_actors")
     }
     for old in directory.glob(f"{CACHE_PREFIX}*.npz"):
-        old.unlink()
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(
-        tmp,
-        meta=np.array(json.dumps(meta)),
-        **{f.name: getattr(w, f.name) for f in fields(w) if not f.name.startswith("take_")},
-    )
-    tmp.replace(path)
+        if old != path:  # a cache of the folder's earlier takes
+            old.unlink(missing_ok=True)
+    with replacing(path) as tmp:
+        np.savez(
+            tmp,
+            meta=np.array(json.dumps(meta)),
+            **{f.name: getattr(w, f.name) for f in fields(w) if not f.name.startswith("take_")},
+        )
     return w
 
 

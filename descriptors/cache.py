@@ -18,6 +18,7 @@ from zipfile import BadZipFile
 import numpy as np
 
 from capture.bodies import parts
+from capture.files import replacing
 from capture.objects import CONCEPTUAL_FRICTION, NUM_KEYPOINTS, Category, conceptual_model
 from descriptors.simulate import DELTA_FIELDS, DIRECTIONS, SimulationSettings, descriptor
 
@@ -132,13 +133,12 @@ def save(descriptors: DescriptorSet, path: str | Path) -> Path:
         "masses_kg": {c.value: conceptual_model(c).mass_kg for c in Category},
     }
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(
-        tmp,
-        meta=np.array(json.dumps(meta, sort_keys=True)),
-        **{c.value: descriptors.arrays[c].astype(np.float32) for c in Category},
-    )
-    tmp.replace(path)  # atomic: a crash mid-write never leaves a half cache behind
+    with replacing(path) as tmp:  # a crash mid-write never leaves a half cache behind
+        np.savez(
+            tmp,
+            meta=np.array(json.dumps(meta, sort_keys=True)),
+            **{c.value: descriptors.arrays[c].astype(np.float32) for c in Category},
+        )
     return path
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from capture.files import replacing
 from capture.objects import Category
 from capture.windows import MANIFEST, Split, SplitMode, load_windows, split_windows
 from descriptors import cache
@@ -229,9 +230,8 @@ def save_checkpoint(
     if optimizer is not None:
         doc["optimizer"] = optimizer.state_dict()
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(doc, tmp)
-    tmp.replace(path)
+    with replacing(path) as tmp:
+        torch.save(doc, tmp)
 
 
 def load_checkpoint(path: str | Path) -> dict:

@@ -29,11 +29,11 @@ def available_methods() -> list[str]:
 
 def load_takes(data: Path | None, real: bool = True) -> dict[str, object]:
     """Name → take: the folder's takes, then the released real sample(s)."""
-    from capture.take import load
+    from capture.take import load, take_files
 
     takes = {}
     if data is not None:
-        for p in sorted(Path(data).glob("*.npz")):
+        for p in take_files(data):
             takes[p.stem] = load(p)
     if real:
         from capture.importers.paper import import_paper

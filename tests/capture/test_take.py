@@ -96,3 +96,40 @@ def test_manifest_lists_takes(real_take, tmp_path):
     assert [t["file"] for t in tk.read_manifest(tmp_path)["takes"]] == ["a.npz"]
     with pytest.raises(tk.TakeError, match=r"no manifest\.json"):
         tk.read_manifest(tmp_path / "nowhere")
+
+
+def test_writes_are_whole_and_writers_at_once_keep_out_of_each_others_way(real_take, tmp_path):
+    from capture.files import replacing
+
+    target = tmp_path / "a.npz"
+    target.write_bytes(b"old")
+    with pytest.raises(RuntimeError), replacing(target) as tmp:
+        tmp.write_bytes(b"half")
+        raise RuntimeError("the writer died")
+    assert target.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["a.npz"]
+    with replacing(target) as one, replacing(target) as two:
+        assert one != two and one.name.startswith(".") and one.suffix == ".npz"
+        one.write_bytes(b"one")
+        two.write_bytes(b"two")
+    assert target.read_bytes() == b"one" and [p.name for p in tmp_path.iterdir()] == ["a.npz"]
+
+    # Two trainings building one folder's windows cache at once: the second starts while the
+    # first is writing it, and each gets the windows.
+    folder = tmp_path / "data"
+    tk.save(real_take, folder / "a.npz")
+    tk.write_manifest(folder)
+    save, calls = np.savez, []
+
+    def save_and_let_another_build(file, *args, **kwargs):
+        save(file, *args, **kwargs)
+        calls.append(file)
+        if len(calls) == 1:
+            assert tk.take_files(folder) == [folder / "a.npz"]  # not the write under way
+            calls.append(len(load_windows(folder)))
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(np, "savez", save_and_let_another_build)
+        n = len(load_windows(folder))
+    assert n > 0 and calls[2] == n
+    assert len(load_windows(folder)) == n
+    assert len([p for p in folder.iterdir() if p.suffix == ".npz"]) == 2  # the take, the cache

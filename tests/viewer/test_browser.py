@@ -34,10 +34,8 @@ def shot(url: str, path, wait_s: float = 5.0) -> dict[str, int]:
 
 @pytest.fixture(scope="module")
 def replay():
-    from viewer.replay import Replay, load_takes
-
-    takes = load_takes(None, real=False) if False else None
     from hogcn.cmd_serve import DEMO
+    from viewer.replay import Replay, load_takes
 
     takes = load_takes(DEMO, real=True)
     r = Replay(takes, free_port(), "127.0.0.1")
