@@ -133,3 +133,6 @@ def test_writes_are_whole_and_writers_at_once_keep_out_of_each_others_way(real_t
     assert n > 0 and calls[2] == n
     assert len(load_windows(folder)) == n
     assert len([p for p in folder.iterdir() if p.suffix == ".npz"]) == 2  # the take, the cache
+    from viewer.replay import load_takes
+
+    assert list(load_takes(folder, real=False)) == ["a"]  # the viewer replays the take alone
