@@ -21,6 +21,10 @@ MODELS = {
     "cahmp-frozen-input-norm": lambda: CAHMP(
         CAHMPConfig(update_context=False, input_norm=True, velocity_inputs=False)
     ),
+    "cahmp-step-heads": lambda: CAHMP(CAHMPConfig(human_step_heads=True)),
+    "cahmp-detached": lambda: CAHMP(
+        CAHMPConfig(detach_human_feedback=True, detach_object_feedback=True)
+    ),
 }
 
 
@@ -258,6 +262,48 @@ def test_cahmp_velocity_inputs_are_in_metres_a_second_and_fed_back_from_the_fram
         torch.testing.assert_close(
             fed[:, 0, 63:], (poses[:, step + 1] - poses[:, step]) / 0.1, atol=1e-4, rtol=0
         )
+
+
+def test_cahmp_step_heads_give_each_future_frame_its_own_residual_layer():
+    """`human_step_heads`: frame K+1's residual comes from `human_head`, frame K+δ's from
+    `later_heads[δ-2]`; changing one of them changes that frame's pose and those after it,
+    and no frame before."""
+    torch.manual_seed(0)
+    model = CAHMP(CAHMPConfig(human_step_heads=True)).eval()
+    assert len(model.later_heads) == 9
+    b = batch()
+    before = run(model, b)["human"]
+    with torch.no_grad():
+        model.later_heads[3].bias.add_(0.01)  # frame K+5
+    after = run(model, b)["human"]
+    torch.testing.assert_close(after[:, :4], before[:, :4], atol=0, rtol=0)
+    assert (after[:, 4] - before[:, 4]).abs().max() > 5e-3
+    # Without the option every frame's residual comes from the one shared layer.
+    assert len(CAHMP(CAHMPConfig()).later_heads) == 0
+
+
+@pytest.mark.parametrize("detached", ["", "human", "object", "human object"])
+def test_cahmp_detached_feedback_carries_no_gradient_to_later_frames(detached):
+    """`detach_human_feedback`, `detach_object_feedback`: a predicted pose or keypoints fed back
+    reach the next steps as values only. The object's later Δ depends on the human head only
+    through the fed-back pose (the interactions recomputed on it), and the human's later poses
+    on the object head only through the fed-back keypoints: each head gets a gradient from the
+    other's later frames unless its own feedback is detached."""
+    torch.manual_seed(0)
+    model = CAHMP(
+        CAHMPConfig(
+            detach_human_feedback="human" in detached, detach_object_feedback="object" in detached
+        )
+    )
+    out = run(model, batch())
+    for head, other, own in (
+        (model.human_head, "delta", "human"),
+        (model.object_head, "human", "object"),
+    ):
+        g = torch.autograd.grad(out[other][:, 1:].sum(), head.weight, retain_graph=True,
+                                allow_unused=True)[0]  # fmt: skip
+        reaches = g is not None and bool(g.abs().max() > 0)
+        assert reaches is (own not in detached), (head, detached)
 
 
 def test_small_enough_for_cpu_training():
