@@ -49,11 +49,10 @@ Departures from the paper:
   batch's in training, running ones after) and scales the fed-back predicted frames by the
   same, as the graph networks standardise their inputs; the HO-GCN paper does not say how it
   scaled CAHMP's.
-- Three options, off in the bundled models, for the first predicted frame of the human, worse
-  than constant velocity's (docs/experiments.md, "CAHMP's first predicted frame"):
-  `detach_human_feedback` and `detach_object_feedback` feed the predicted poses or keypoints
-  back without their gradient; `human_step_heads` gives each future frame a residual layer of
-  its own.
+- `detach_human_feedback` and `detach_object_feedback` (off in the bundled models) feed the
+  predicted poses or keypoints back without their gradient. With the poses detached CAHMP
+  predicts the human better and the object worse (docs/experiments.md, "CAHMP's first
+  predicted frame").
 
 Shape:
     human        (N, 3, T_obs, V_h)   canonical frame, metres; T_obs = 10, V_h = 21
@@ -107,10 +106,6 @@ class CAHMPConfig:
     # output for what it tells the next steps, only for its own error.
     detach_human_feedback: bool = False
     detach_object_feedback: bool = False
-    # A residual layer of its own for each future frame, rather than one shared by all: the
-    # first residual is read from the encoder's state after 10 observed frames, the later ones
-    # from states after fed-back predicted frames (docs/experiments.md, "The baselines' inputs").
-    human_step_heads: bool = False
 
     def __post_init__(self) -> None:
         for name in (
@@ -118,7 +113,6 @@ class CAHMPConfig:
             "velocity_inputs",
             "detach_human_feedback",
             "detach_object_feedback",
-            "human_step_heads",
         ):
             object.__setattr__(self, name, flag(f"CAHMPConfig.{name}", getattr(self, name)))
         for name in (
@@ -177,16 +171,11 @@ class CAHMP(nn.Module):
         self.context_rnn = nn.GRU(d, c.context_hidden, batch_first=True)
         self.motion_rnn = nn.GRU(human_in, c.motion_hidden, batch_first=True)
         self.human_head = nn.Linear(c.motion_hidden + c.context_hidden, human_out)
-        # `human_step_heads`: frames K+2 … K+10's own layers (K+1 keeps `human_head`).
-        self.later_heads = nn.ModuleList(
-            nn.Linear(c.motion_hidden + c.context_hidden, human_out)
-            for _ in range(c.n_future - 1 if c.human_step_heads else 0)
-        )
         self.object_head = nn.Linear(c.context_hidden, 6 + 1)  # Δ increment, moving logit
         self.human_scale = Standardise(human_in) if c.input_norm else None
         self.object_scale = Standardise(object_in) if c.input_norm else None
         with torch.no_grad():
-            for head in (self.human_head, *self.later_heads, self.object_head):
+            for head in (self.human_head, self.object_head):
                 head.weight.mul_(c.output_init_scale)
                 head.bias.zero_()
 
@@ -252,8 +241,7 @@ class CAHMP(nn.Module):
         for step in range(c.n_future):
             s_nodes = s[0].view(N, NODES, -1)  # (N, 2, H_c)
             previous_pose, previous_kp = pose, kp
-            head = self.later_heads[step - 1] if step and c.human_step_heads else self.human_head
-            pose = pose + head(torch.cat([m[0], s_nodes[:, 0]], -1))
+            pose = pose + self.human_head(torch.cat([m[0], s_nodes[:, 0]], -1))
             obj = self.object_head(s_nodes[:, 1])  # (N, 7)
             delta = delta + obj[:, :6]
             poses.append(pose)

@@ -21,7 +21,6 @@ MODELS = {
     "cahmp-frozen-input-norm": lambda: CAHMP(
         CAHMPConfig(update_context=False, input_norm=True, velocity_inputs=False)
     ),
-    "cahmp-step-heads": lambda: CAHMP(CAHMPConfig(human_step_heads=True)),
     "cahmp-detached": lambda: CAHMP(
         CAHMPConfig(detach_human_feedback=True, detach_object_feedback=True)
     ),
@@ -262,24 +261,6 @@ def test_cahmp_velocity_inputs_are_in_metres_a_second_and_fed_back_from_the_fram
         torch.testing.assert_close(
             fed[:, 0, 63:], (poses[:, step + 1] - poses[:, step]) / 0.1, atol=1e-4, rtol=0
         )
-
-
-def test_cahmp_step_heads_give_each_future_frame_its_own_residual_layer():
-    """`human_step_heads`: frame K+1's residual comes from `human_head`, frame K+δ's from
-    `later_heads[δ-2]`; changing one of them changes that frame's pose and those after it,
-    and no frame before."""
-    torch.manual_seed(0)
-    model = CAHMP(CAHMPConfig(human_step_heads=True)).eval()
-    assert len(model.later_heads) == 9
-    b = batch()
-    before = run(model, b)["human"]
-    with torch.no_grad():
-        model.later_heads[3].bias.add_(0.01)  # frame K+5
-    after = run(model, b)["human"]
-    torch.testing.assert_close(after[:, :4], before[:, :4], atol=0, rtol=0)
-    assert (after[:, 4] - before[:, 4]).abs().max() > 5e-3
-    # Without the option every frame's residual comes from the one shared layer.
-    assert len(CAHMP(CAHMPConfig()).later_heads) == 0
 
 
 @pytest.mark.parametrize("detached", ["", "human", "object", "human object"])
