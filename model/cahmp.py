@@ -106,6 +106,9 @@ class CAHMPConfig:
     # output for what it tells the next steps, only for its own error.
     detach_human_feedback: bool = False
     detach_object_feedback: bool = False
+    # Frame K+1 read out by a layer of its own, which only that frame's error trains; the pose
+    # the recurrence goes on from (and every later frame adds to) is still the shared layer's.
+    first_frame_head: bool = False
 
     def __post_init__(self) -> None:
         for name in (
@@ -113,6 +116,7 @@ class CAHMPConfig:
             "velocity_inputs",
             "detach_human_feedback",
             "detach_object_feedback",
+            "first_frame_head",
         ):
             object.__setattr__(self, name, flag(f"CAHMPConfig.{name}", getattr(self, name)))
         for name in (
@@ -171,11 +175,16 @@ class CAHMP(nn.Module):
         self.context_rnn = nn.GRU(d, c.context_hidden, batch_first=True)
         self.motion_rnn = nn.GRU(human_in, c.motion_hidden, batch_first=True)
         self.human_head = nn.Linear(c.motion_hidden + c.context_hidden, human_out)
+        self.first_head = (
+            nn.Linear(c.motion_hidden + c.context_hidden, human_out) if c.first_frame_head else None
+        )
         self.object_head = nn.Linear(c.context_hidden, 6 + 1)  # Δ increment, moving logit
         self.human_scale = Standardise(human_in) if c.input_norm else None
         self.object_scale = Standardise(object_in) if c.input_norm else None
         with torch.no_grad():
-            for head in (self.human_head, self.object_head):
+            for head in (self.human_head, self.first_head, self.object_head):
+                if head is None:
+                    continue
                 head.weight.mul_(c.output_init_scale)
                 head.bias.zero_()
 
@@ -241,10 +250,14 @@ class CAHMP(nn.Module):
         for step in range(c.n_future):
             s_nodes = s[0].view(N, NODES, -1)  # (N, 2, H_c)
             previous_pose, previous_kp = pose, kp
-            pose = pose + self.human_head(torch.cat([m[0], s_nodes[:, 0]], -1))
+            state = torch.cat([m[0], s_nodes[:, 0]], -1)
+            pose = pose + self.human_head(state)
             obj = self.object_head(s_nodes[:, 1])  # (N, 7)
             delta = delta + obj[:, :6]
-            poses.append(pose)
+            if step == 0 and self.first_head is not None:
+                poses.append(pose_seq[:, -1].flatten(1) + self.first_head(state))
+            else:
+                poses.append(pose)
             deltas.append(delta)
             logits.append(obj[:, 6])
             if step == c.n_future - 1:

@@ -21,6 +21,7 @@ MODELS = {
     "cahmp-frozen-input-norm": lambda: CAHMP(
         CAHMPConfig(update_context=False, input_norm=True, velocity_inputs=False)
     ),
+    "cahmp-first-frame-head": lambda: CAHMP(CAHMPConfig(first_frame_head=True)),
     "cahmp-detached": lambda: CAHMP(
         CAHMPConfig(detach_human_feedback=True, detach_object_feedback=True)
     ),
@@ -285,6 +286,28 @@ def test_cahmp_detached_feedback_carries_no_gradient_to_later_frames(detached):
                                 allow_unused=True)[0]  # fmt: skip
         reaches = g is not None and bool(g.abs().max() > 0)
         assert reaches is (own not in detached), (head, detached)
+
+
+def test_cahmp_first_frame_head_reads_out_frame_k1_alone():
+    """`first_frame_head`: frame K+1 is frame K plus its own layer's residual, which nothing
+    later adds to: changing that layer changes frame K+1 alone, and only frame K+1's error
+    reaches it (and not the shared layer)."""
+    torch.manual_seed(0)
+    model = CAHMP(CAHMPConfig(first_frame_head=True))
+    b = batch()
+    out = run(model, b)
+    with torch.no_grad():
+        model.first_head.bias.add_(0.01)
+        moved = run(model, b)["human"]
+    torch.testing.assert_close(moved[:, 1:], out["human"][:, 1:], atol=0, rtol=0)
+    torch.testing.assert_close(moved[:, 0] - out["human"][:, 0],
+                               torch.full_like(moved[:, 0], 0.01), atol=1e-6, rtol=0)  # fmt: skip
+    later = torch.autograd.grad(out["human"][:, 1:].sum(), model.first_head.weight,
+                                retain_graph=True, allow_unused=True)[0]  # fmt: skip
+    first = torch.autograd.grad(out["human"][:, 0].sum(), model.human_head.weight,
+                                allow_unused=True)[0]  # fmt: skip
+    assert all(g is None or not g.any() for g in (later, first))
+    assert CAHMP(CAHMPConfig()).first_head is None
 
 
 def test_small_enough_for_cpu_training():
