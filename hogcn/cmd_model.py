@@ -315,10 +315,11 @@ def _held_out(predictor, data: Path, doc: dict) -> str:
 
     info = predictor.info
     w = load_windows(data)  # refuses a folder that is not a dataset
-    if data_hash(data) != info["data_hash"]:
+    digest = data_hash(data)
+    if digest != info["data_hash"]:
         raise UsageError(
             f"--held-out: {data} is not the dataset checkpoint {info['checkpoint']} was trained "
-            f"on (data hash {data_hash(data)}, the checkpoint's {info['data_hash']})"
+            f"on (data hash {digest}, the checkpoint's {info['data_hash']})"
         )
     splits = split_windows(w, SplitMode(info["split"]))
     held = w.categories == info["hold_out"]

@@ -244,7 +244,7 @@ class CAHMP(nn.Module):
         _, s = self.context_rnn(ctx.transpose(1, 2).reshape(N * NODES, T, d))  # (1, 2N, H_c)
         _, m = self.motion_rnn(x_human)  # (1, N, H_m)
 
-        pose = pose_seq[:, -1].flatten(1)  # (N, 3·V_h), frame K
+        pose = pose_K = pose_seq[:, -1].flatten(1)  # (N, 3·V_h), frame K
         kp_K = kp_seq[:, -1]  # (N, V_o, 3)
         kp = kp_seq[:, -1:]  # (N, 1, V_o, 3)
         delta = human.new_zeros(N, 6)
@@ -258,7 +258,7 @@ class CAHMP(nn.Module):
             obj = self.object_head(s_nodes[:, 1])  # (N, 7)
             delta = delta + obj[:, :6]
             if step == 0 and self.first_head is not None:
-                poses.append(pose_seq[:, -1].flatten(1) + self.first_head(state))
+                poses.append(pose_K + self.first_head(state))
             else:
                 poses.append(pose)
             deltas.append(delta)

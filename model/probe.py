@@ -515,18 +515,17 @@ def category_distance(predictor, synthetic: Windows, category: str, reference: n
         if not len(idx):
             raise ValueError(f"no window at rest at frame K in the group {name!r}")
 
-    def feats(idx: np.ndarray) -> np.ndarray:
-        w = synthetic.subset(idx)
+    def feats(w: Windows) -> np.ndarray:
         return features(predictor, w.human, w.keypoints, list(w.objects))
 
-    ref = feats(reference)
+    ref = feats(synthetic.subset(reference))
     mean, scale = ref.mean(0), ref.std(0) + 1e-6
     ref_t = torch.from_numpy((ref - mean) / scale)
     out: dict = {"category": category, "training_windows": len(reference), "groups": {}}
     for name, idx in groups.items():
-        q = torch.from_numpy((feats(idx) - mean) / scale)
-        nearest = torch.cat([torch.cdist(part, ref_t).min(1).values for part in q.split(1024)])
         w = synthetic.subset(idx)
+        q = torch.from_numpy((feats(w) - mean) / scale)
+        nearest = torch.cat([torch.cdist(part, ref_t).min(1).values for part in q.split(1024)])
         still = _true_travel_mm(w.keypoints) < STILL_MM
         travel = None
         if still.any():
