@@ -51,11 +51,11 @@ Departures from the paper:
   scaled CAHMP's.
 - `detach_human_feedback` and `detach_object_feedback` (off in the bundled models) feed the
   predicted poses or keypoints back without their gradient. With the poses detached CAHMP
-  predicts the human better and the object worse. `first_frame_head` (off in the bundled
-  models) reads frame K+1 out by a layer of its own, which only that frame's error trains:
-  the shared layer's first residual, part of every later pose, is pulled by every later
-  frame's error and leaves frame K+1 worse than constant velocity's without it
-  (docs/experiments.md, "CAHMP's first predicted frame").
+  predicts the human better and the object worse. `first_frame_head` (on by default)
+  reads frame K+1 out by a layer of its own, which only that frame's error trains: the shared
+  layer's first residual, part of every later pose, is pulled by every later frame's error
+  and leaves frame K+1 worse than constant velocity's without it (docs/experiments.md,
+  "CAHMP's first predicted frame").
 
 Shape:
     human        (N, 3, T_obs, V_h)   canonical frame, metres; T_obs = 10, V_h = 21
@@ -111,7 +111,8 @@ class CAHMPConfig:
     detach_object_feedback: bool = False
     # Frame K+1 read out by a layer of its own, which only that frame's error trains; the pose
     # the recurrence goes on from (and every later frame adds to) is still the shared layer's.
-    first_frame_head: bool = False
+    # Checkpoints saved before it was the default load with it off.
+    first_frame_head: bool = True
 
     def __post_init__(self) -> None:
         for name in (

@@ -21,7 +21,7 @@ MODELS = {
     "cahmp-frozen-input-norm": lambda: CAHMP(
         CAHMPConfig(update_context=False, input_norm=True, velocity_inputs=False)
     ),
-    "cahmp-first-frame-head": lambda: CAHMP(CAHMPConfig(first_frame_head=True)),
+    "cahmp-shared-first-frame": lambda: CAHMP(CAHMPConfig(first_frame_head=False)),
     "cahmp-detached": lambda: CAHMP(
         CAHMPConfig(detach_human_feedback=True, detach_object_feedback=True)
     ),
@@ -222,11 +222,13 @@ def _motion_gru_inputs(config: CAHMPConfig, training: bool):
 def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_context):
     """The observed frames reach the node embeddings and the motion GRU standardised; each
     predicted frame fed back is scaled by the same statistics, so undoing that scaling gives
-    back the pose the model just predicted."""
+    back the pose the model just predicted (without `first_frame_head`, whose frame K+1 is not
+    the pose fed back: the next test)."""
     model, b, out, seen = _motion_gru_inputs(
-        CAHMPConfig(input_norm=True, velocity_inputs=False, update_context=update_context),
+        CAHMPConfig(input_norm=True, velocity_inputs=False, update_context=update_context,
+                    first_frame_head=False),
         training=True,
-    )
+    )  # fmt: skip
     observed = seen[0]  # (N, 10, 63)
     _standardised(observed, (0, 1))
     raw = b["human"].permute(0, 2, 3, 1).flatten(2)
@@ -242,26 +244,32 @@ def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_con
     torch.testing.assert_close(model.human_scale.running_mean, 0.1 * mean, atol=1e-5, rtol=0)
 
 
+@pytest.mark.parametrize("first_frame_head", [True, False])
 @pytest.mark.parametrize("update_context", [True, False])
 def test_cahmp_velocity_inputs_are_in_metres_a_second_and_fed_back_from_the_frame_before(
-    update_context,
+    update_context, first_frame_head
 ):
     """`velocity_inputs`: the motion GRU reads each observed frame's joints and their velocity
     over the 0.1 s since the frame before (zero for the first frame), and each fed-back frame
-    its predicted pose and the velocity from the pose before it: frame K's for the first."""
-    _, b, out, seen = _motion_gru_inputs(CAHMPConfig(update_context=update_context), training=False)
+    its predicted pose and the velocity from the pose before it: frame K's for the first. With
+    `first_frame_head` the pose fed back after the first step is the shared layer's, not the
+    predicted frame K+1; every later one is the predicted frame."""
+    config = CAHMPConfig(update_context=update_context, first_frame_head=first_frame_head)
+    _, b, out, seen = _motion_gru_inputs(config, training=False)
     joints = b["human"].permute(0, 2, 3, 1).flatten(2)  # (N, 10, 63)
     observed = seen[0]  # (N, 10, 126)
     torch.testing.assert_close(observed[..., :63], joints)
     torch.testing.assert_close(observed[:, 1:, 63:], joints.diff(dim=1) / 0.1)
     assert (observed[:, 0, 63:] == 0).all()
-    poses = torch.cat([joints[:, -1:], out["human"].flatten(2)], 1)  # frame K, then predicted
     assert len(seen) == 10
-    for step, fed in enumerate(seen[1:]):  # (N, 1, 126): the pose predicted at step
-        torch.testing.assert_close(fed[:, 0, :63], poses[:, step + 1])
-        torch.testing.assert_close(
-            fed[:, 0, 63:], (poses[:, step + 1] - poses[:, step]) / 0.1, atol=1e-4, rtol=0
-        )
+    fed = torch.cat(seen[1:], 1)  # (N, 9, 126): the poses fed back after steps 1 … 9
+    predicted = out["human"].flatten(2)[:, :9]
+    first = 1 if first_frame_head else 0
+    torch.testing.assert_close(fed[:, first:, :63], predicted[:, first:])
+    if first_frame_head:  # the pose the recurrence goes on from is not frame K+1's own
+        assert (fed[:, 0, :63] - predicted[:, 0]).abs().max() > 1e-3
+    poses = torch.cat([joints[:, -1:], fed[..., :63]], 1)  # frame K, then each pose fed back
+    torch.testing.assert_close(fed[..., 63:], poses.diff(dim=1) / 0.1, atol=1e-4, rtol=0)
 
 
 @pytest.mark.parametrize("detached", ["", "human", "object", "human object"])
@@ -307,7 +315,7 @@ def test_cahmp_first_frame_head_reads_out_frame_k1_alone():
     first = torch.autograd.grad(out["human"][:, 0].sum(), model.human_head.weight,
                                 allow_unused=True)[0]  # fmt: skip
     assert all(g is None or not g.any() for g in (later, first))
-    assert CAHMP(CAHMPConfig()).first_head is None
+    assert CAHMP(CAHMPConfig(first_frame_head=False)).first_head is None
 
 
 def test_small_enough_for_cpu_training():
