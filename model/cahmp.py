@@ -15,6 +15,8 @@ keypoints with their offsets to both hands).
                                    motion GRU over x_h                         → m
     decoder (10 future frames, autoregressive):
         pose_{K+δ}  = pose_{K+δ−1} + Linear([m, s_h])      (residual pose, as Martinez et al.)
+        reported:     pose_{K+δ−1} + Linear'([m, s_h])     (K+1, or with `later_frame_head`
+                                                            every frame: a readout layer)
         Δ_{K+δ}     = Δ_{K+δ−1} + Linear(s_o)[:6];  moving_logit = Linear(s_o)[6]
         then the predicted pose and the keypoints Δ_{K+δ} carries the frame-K keypoints to are
         fed back: new node features, new attention (or, frozen, the last observed context),
@@ -22,7 +24,8 @@ keypoints with their offsets to both hands).
 
 Future joints are residuals on the frame-K pose: pose_{K+δ} = pose_K + Σ_{i≤δ} r_i, so a network
 that outputs zero predicts "stand still"; the output layers are initialised small so that
-training starts near that baseline.
+training starts near that baseline. The pose fed back and summed is the shared layer's; the
+frame reported adds a readout layer's residual to the pose before it instead (below).
 
 Departures from the paper:
 - One human and one object, so the semantic graph is fixed at two nodes with self-loops; the
@@ -52,10 +55,12 @@ Departures from the paper:
 - `detach_human_feedback` and `detach_object_feedback` (off in the bundled models) feed the
   predicted poses or keypoints back without their gradient. With the poses detached CAHMP
   predicts the human better and the object worse. `first_frame_head` (on by default)
-  reads frame K+1 out by a layer of its own, which only that frame's error trains: the shared
-  layer's first residual, part of every later pose, is pulled by every later frame's error
-  and leaves frame K+1 worse than constant velocity's without it (docs/experiments.md,
-  "CAHMP's first predicted frame").
+  reads frame K+1 out by a layer of its own on frame K, so that it is trained by its own
+  error alone: a residual of the shared layer, part of every later pose, is pulled by every
+  later frame's error, and without it frame K+1 was worse than constant velocity's
+  (docs/experiments.md, "CAHMP's first predicted frame"). `later_frame_head` (off in the
+  bundled models) reads frames K+2 … K+10 out the same way, by one more layer. Corona et al.
+  report the pose the recurrence feeds back.
 
 Shape:
     human        (N, 3, T_obs, V_h)   canonical frame, metres; T_obs = 10, V_h = 21
@@ -113,6 +118,10 @@ class CAHMPConfig:
     # the recurrence goes on from (and every later frame adds to) is still the shared layer's.
     # Checkpoints saved before it was the default load with it off.
     first_frame_head: bool = True
+    # Frames K+2 … K+10 read out the same way, by one more layer: frame K+δ is the pose the
+    # recurrence went on from at the step before plus that layer's residual on step δ's state,
+    # which nothing later adds to, so each use of it is trained by its own frame's error alone.
+    later_frame_head: bool = False
 
     def __post_init__(self) -> None:
         for name in (
@@ -121,6 +130,7 @@ class CAHMPConfig:
             "detach_human_feedback",
             "detach_object_feedback",
             "first_frame_head",
+            "later_frame_head",
         ):
             object.__setattr__(self, name, flag(f"CAHMPConfig.{name}", getattr(self, name)))
         for name in (
@@ -182,11 +192,14 @@ class CAHMP(nn.Module):
         self.first_head = (
             nn.Linear(c.motion_hidden + c.context_hidden, human_out) if c.first_frame_head else None
         )
+        self.later_head = (
+            nn.Linear(c.motion_hidden + c.context_hidden, human_out) if c.later_frame_head else None
+        )
         self.object_head = nn.Linear(c.context_hidden, 6 + 1)  # Δ increment, moving logit
         self.human_scale = Standardise(human_in) if c.input_norm else None
         self.object_scale = Standardise(object_in) if c.input_norm else None
         with torch.no_grad():
-            for head in (self.human_head, self.first_head, self.object_head):
+            for head in (self.human_head, self.first_head, self.later_head, self.object_head):
                 if head is None:
                     continue
                 head.weight.mul_(c.output_init_scale)
@@ -245,7 +258,7 @@ class CAHMP(nn.Module):
         _, s = self.context_rnn(ctx.transpose(1, 2).reshape(N * NODES, T, d))  # (1, 2N, H_c)
         _, m = self.motion_rnn(x_human)  # (1, N, H_m)
 
-        pose = pose_K = pose_seq[:, -1].flatten(1)  # (N, 3·V_h), frame K
+        pose = pose_seq[:, -1].flatten(1)  # (N, 3·V_h), frame K
         kp_K = kp_seq[:, -1]  # (N, V_o, 3)
         kp = kp_seq[:, -1:]  # (N, 1, V_o, 3)
         delta = human.new_zeros(N, 6)
@@ -258,10 +271,9 @@ class CAHMP(nn.Module):
             pose = pose + self.human_head(state)
             obj = self.object_head(s_nodes[:, 1])  # (N, 7)
             delta = delta + obj[:, :6]
-            if step == 0 and self.first_head is not None:
-                poses.append(pose_K + self.first_head(state))
-            else:
-                poses.append(pose)
+            readout = self.first_head if step == 0 else self.later_head
+            # The frame reported: the shared layer's pose, or a readout's on the pose before.
+            poses.append(pose if readout is None else previous_pose + readout(state))
             deltas.append(delta)
             logits.append(obj[:, 6])
             if step == c.n_future - 1:

@@ -3,7 +3,9 @@
 Eager PyTorch spends most of a single window's time dispatching operators (a few ms); ONNX
 Runtime runs the same graph in about half that (README, "Speed"). The model is exported in memory
 when a `Predictor` loads, never written to disk, and its outputs are checked against eager on a
-probe batch before it is used, so a wrong export fails at load, not in a prediction.
+probe batch before it is used, so a wrong export is refused at load, not found in a prediction:
+asked for by name ("onnx") it raises; under "auto" the model runs in eager PyTorch instead,
+with a warning that says why.
 
 Both backends take canonical inputs (model.prepare.observed_inputs) and return the model's
 dict: human (N, 10, 21, 3), delta (N, 10, 6), moving_logit (N, 10), float32 tensors.
@@ -176,7 +178,13 @@ def resolve(backend: Backend | str = Backend.AUTO) -> Backend:
 
 
 def runner(model: nn.Module, backend: Backend | str = Backend.AUTO, threads: int = 0):
-    """A callable (human, keypoints, category) → outputs for `model`, on the asked backend."""
+    """A callable (human, keypoints, category) → outputs for `model`, on the asked backend:
+    under AUTO, eager PyTorch where the export fails its check against eager (a warning)."""
     if resolve(backend) is Backend.ONNX:
-        return OnnxRunner(model, threads)
+        try:
+            return OnnxRunner(model, threads)
+        except RuntimeError as e:  # the probe check
+            if Backend(backend) is Backend.ONNX:
+                raise
+            warnings.warn(f"running {type(model).__name__} in eager PyTorch: {e}", stacklevel=2)
     return TorchRunner(model)

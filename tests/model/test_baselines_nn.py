@@ -21,7 +21,8 @@ MODELS = {
     "cahmp-frozen-input-norm": lambda: CAHMP(
         CAHMPConfig(update_context=False, input_norm=True, velocity_inputs=False)
     ),
-    "cahmp-shared-first-frame": lambda: CAHMP(CAHMPConfig(first_frame_head=False)),
+    "cahmp-later-frame-head": lambda: CAHMP(CAHMPConfig(later_frame_head=True)),
+    "cahmp-no-readout": lambda: CAHMP(CAHMPConfig(first_frame_head=False, later_frame_head=False)),
     "cahmp-detached": lambda: CAHMP(
         CAHMPConfig(detach_human_feedback=True, detach_object_feedback=True)
     ),
@@ -222,11 +223,11 @@ def _motion_gru_inputs(config: CAHMPConfig, training: bool):
 def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_context):
     """The observed frames reach the node embeddings and the motion GRU standardised; each
     predicted frame fed back is scaled by the same statistics, so undoing that scaling gives
-    back the pose the model just predicted (without `first_frame_head`, whose frame K+1 is not
-    the pose fed back: the next test)."""
+    back the pose the model just predicted (without the readout layers, whose frames are not
+    the poses fed back: the next test)."""
     model, b, out, seen = _motion_gru_inputs(
         CAHMPConfig(input_norm=True, velocity_inputs=False, update_context=update_context,
-                    first_frame_head=False),
+                    first_frame_head=False, later_frame_head=False),
         training=True,
     )  # fmt: skip
     observed = seen[0]  # (N, 10, 63)
@@ -245,16 +246,18 @@ def test_cahmp_input_norm_scales_fed_back_frames_as_the_observed_ones(update_con
 
 
 @pytest.mark.parametrize("first_frame_head", [True, False])
+@pytest.mark.parametrize("later_frame_head", [True, False])
 @pytest.mark.parametrize("update_context", [True, False])
 def test_cahmp_velocity_inputs_are_in_metres_a_second_and_fed_back_from_the_frame_before(
-    update_context, first_frame_head
+    update_context, later_frame_head, first_frame_head
 ):
     """`velocity_inputs`: the motion GRU reads each observed frame's joints and their velocity
     over the 0.1 s since the frame before (zero for the first frame), and each fed-back frame
-    its predicted pose and the velocity from the pose before it: frame K's for the first. With
-    `first_frame_head` the pose fed back after the first step is the shared layer's, not the
-    predicted frame K+1; every later one is the predicted frame."""
-    config = CAHMPConfig(update_context=update_context, first_frame_head=first_frame_head)
+    its predicted pose and the velocity from the pose before it: frame K's for the first. A
+    frame read out by a layer of its own (`first_frame_head`: K+1, `later_frame_head`: the
+    others) is not the pose fed back, which is the shared layer's; any other is."""
+    config = CAHMPConfig(update_context=update_context, first_frame_head=first_frame_head,
+                         later_frame_head=later_frame_head)  # fmt: skip
     _, b, out, seen = _motion_gru_inputs(config, training=False)
     joints = b["human"].permute(0, 2, 3, 1).flatten(2)  # (N, 10, 63)
     observed = seen[0]  # (N, 10, 126)
@@ -264,10 +267,10 @@ def test_cahmp_velocity_inputs_are_in_metres_a_second_and_fed_back_from_the_fram
     assert len(seen) == 10
     fed = torch.cat(seen[1:], 1)  # (N, 9, 126): the poses fed back after steps 1 … 9
     predicted = out["human"].flatten(2)[:, :9]
-    first = 1 if first_frame_head else 0
-    torch.testing.assert_close(fed[:, first:, :63], predicted[:, first:])
-    if first_frame_head:  # the pose the recurrence goes on from is not frame K+1's own
-        assert (fed[:, 0, :63] - predicted[:, 0]).abs().max() > 1e-3
+    for step in range(9):
+        read_out = first_frame_head if step == 0 else later_frame_head
+        apart = float((fed[:, step, :63] - predicted[:, step]).abs().max().detach())
+        assert apart > 1e-3 if read_out else apart < 1e-6, (step, apart)
     poses = torch.cat([joints[:, -1:], fed[..., :63]], 1)  # frame K, then each pose fed back
     torch.testing.assert_close(fed[..., 63:], poses.diff(dim=1) / 0.1, atol=1e-4, rtol=0)
 
@@ -316,6 +319,34 @@ def test_cahmp_first_frame_head_reads_out_frame_k1_alone():
                                 allow_unused=True)[0]  # fmt: skip
     assert all(g is None or not g.any() for g in (later, first))
     assert CAHMP(CAHMPConfig(first_frame_head=False)).first_head is None
+
+
+def test_cahmp_later_frame_head_reads_out_frames_k2_on_alone():
+    """`later_frame_head`: each frame after K+1 is the pose the recurrence went on from at the
+    step before plus its own layer's residual: shifting that layer moves frames K+2 … K+10 by
+    the shift and nothing else (it feeds nothing back), and no later frame's error reaches the
+    residual a frame reports; the shared layer reaches every frame after K+1, not K+1."""
+    torch.manual_seed(0)
+    model = CAHMP(CAHMPConfig(later_frame_head=True))
+    b = batch()
+    out = run(model, b)
+    with torch.no_grad():
+        model.later_head.bias.add_(0.01)
+        moved = run(model, b)
+    torch.testing.assert_close(moved["human"][:, 0], out["human"][:, 0], atol=0, rtol=0)
+    torch.testing.assert_close(moved["human"][:, 1:] - out["human"][:, 1:],
+                               torch.full_like(out["human"][:, 1:], 0.01), atol=1e-6, rtol=0)  # fmt: skip
+    torch.testing.assert_close(moved["delta"], out["delta"], atol=0, rtol=0)
+    frames = out["human"].unbind(1)
+    shared = [
+        torch.autograd.grad(f.sum(), model.human_head.weight, retain_graph=True, allow_unused=True)[
+            0
+        ]
+        for f in frames
+    ]
+    assert shared[0] is None or not shared[0].any()
+    assert all(g is not None and g.abs().max() > 0 for g in shared[1:])
+    assert CAHMP(CAHMPConfig()).later_head is None
 
 
 def test_small_enough_for_cpu_training():

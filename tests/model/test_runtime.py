@@ -56,6 +56,10 @@ def test_a_wrong_export_fails_at_load(monkeypatch):
     monkeypatch.setattr(OnnxRunner, "__call__", off_by_a_centimetre)
     with pytest.raises(RuntimeError, match="differs from eager"):
         runner(model, Backend.ONNX)
+    # Asked for the fastest path, not ONNX by name: eager PyTorch, and a warning that says why.
+    with pytest.warns(UserWarning, match=r"running HOGCN in eager PyTorch: .*differs from eager"):
+        run = runner(model, Backend.AUTO)
+    assert run.backend is Backend.TORCH
 
 
 def test_probe_inputs_cover_every_category():
