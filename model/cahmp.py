@@ -15,8 +15,8 @@ keypoints with their offsets to both hands).
                                    motion GRU over x_h                         → m
     decoder (10 future frames, autoregressive):
         pose_{K+δ}  = pose_{K+δ−1} + Linear([m, s_h])      (residual pose, as Martinez et al.)
-        reported:     pose_{K+δ−1} + Linear'([m, s_h])     (K+1, or with `later_frame_head`
-                                                            every frame: a readout layer)
+        reported:     pose_{K+δ−1} + Linear'([m, s_h])     (readout layers: one for K+1,
+                                                            one for the later frames)
         Δ_{K+δ}     = Δ_{K+δ−1} + Linear(s_o)[:6];  moving_logit = Linear(s_o)[6]
         then the predicted pose and the keypoints Δ_{K+δ} carries the frame-K keypoints to are
         fed back: new node features, new attention (or, frozen, the last observed context),
@@ -58,9 +58,9 @@ Departures from the paper:
   reads frame K+1 out by a layer of its own on frame K, so that it is trained by its own
   error alone: a residual of the shared layer, part of every later pose, is pulled by every
   later frame's error, and without it frame K+1 was worse than constant velocity's
-  (docs/experiments.md, "CAHMP's first predicted frame"). `later_frame_head` (off in the
-  bundled models) reads frames K+2 … K+10 out the same way, by one more layer. Corona et al.
-  report the pose the recurrence feeds back.
+  (docs/experiments.md, "CAHMP's first predicted frame"). `later_frame_head` (on by default)
+  reads frames K+2 … K+10 out the same way, by one more layer. Corona et al. report the pose
+  the recurrence feeds back.
 
 Shape:
     human        (N, 3, T_obs, V_h)   canonical frame, metres; T_obs = 10, V_h = 21
@@ -121,7 +121,8 @@ class CAHMPConfig:
     # Frames K+2 … K+10 read out the same way, by one more layer: frame K+δ is the pose the
     # recurrence went on from at the step before plus that layer's residual on step δ's state,
     # which nothing later adds to, so each use of it is trained by its own frame's error alone.
-    later_frame_head: bool = False
+    # Checkpoints saved before it was the default load with it off.
+    later_frame_head: bool = True
 
     def __post_init__(self) -> None:
         for name in (

@@ -23,10 +23,12 @@ from torch import nn
 
 INPUTS = ("human_in", "keypoints_in", "category")
 OUTPUTS = ("human", "delta", "moving_logit")
-# The largest difference from eager allowed at load: metres (human joints) or metres/radians (Δ),
-# far under the 1 mm of MPJPE the fast path may add; the moving logit, a change in probability
-# of at most 2.5e-4.
-PROBE_TOLERANCE = {"human": 1e-4, "delta": 1e-4, "moving_logit": 1e-3}
+# The largest difference from eager allowed at load: metres (human joints) or metres/radians (Δ).
+# A joint within 5e-4 m in each coordinate is within 0.87 mm, under the 1 mm of MPJPE the fast
+# path may add (a recurrent model's ten steps in float32 reach 1.4e-4 on the probe batch's
+# random clouds, and their moving logit 1.1e-3); the moving logit, a change in probability of
+# at most 1.25e-3.
+PROBE_TOLERANCE = {"human": 5e-4, "delta": 1e-4, "moving_logit": 5e-3}
 SINGLE_THREAD_MAX = 4  # batches up to this size run on the calling thread
 POOLED_MAX = 64  # batches up to this size run in one call on all cores
 CHUNK = 8  # larger ones: chunks of this many windows, one per core (README, "Speed")

@@ -34,7 +34,11 @@ CHECKPOINT_VERSION = 1
 # (and trained with them off), per method: such a checkpoint loads with them off.
 ADDED_FIELDS = {m.value: {"input_norm": False} for m in Method if m.graph_network} | {
     Method.CTE.value: {"input_norm": False, "velocity_inputs": False},
-    Method.CAHMP.value: {"velocity_inputs": False, "first_frame_head": False},
+    Method.CAHMP.value: {
+        "velocity_inputs": False,
+        "first_frame_head": False,
+        "later_frame_head": False,
+    },
 }
 PRECISIONS = {"fp32": torch.float32, "bf16": torch.bfloat16}  # TrainConfig.precision
 VAL_BATCH = 256  # validation's batch size: no gradients to keep, so larger than training's

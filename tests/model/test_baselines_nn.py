@@ -21,7 +21,7 @@ MODELS = {
     "cahmp-frozen-input-norm": lambda: CAHMP(
         CAHMPConfig(update_context=False, input_norm=True, velocity_inputs=False)
     ),
-    "cahmp-later-frame-head": lambda: CAHMP(CAHMPConfig(later_frame_head=True)),
+    "cahmp-first-frame-head": lambda: CAHMP(CAHMPConfig(later_frame_head=False)),
     "cahmp-no-readout": lambda: CAHMP(CAHMPConfig(first_frame_head=False, later_frame_head=False)),
     "cahmp-detached": lambda: CAHMP(
         CAHMPConfig(detach_human_feedback=True, detach_object_feedback=True)
@@ -346,7 +346,7 @@ def test_cahmp_later_frame_head_reads_out_frames_k2_on_alone():
     ]
     assert shared[0] is None or not shared[0].any()
     assert all(g is not None and g.abs().max() > 0 for g in shared[1:])
-    assert CAHMP(CAHMPConfig()).later_head is None
+    assert CAHMP(CAHMPConfig(later_frame_head=False)).later_head is None
 
 
 def test_small_enough_for_cpu_training():
