@@ -299,54 +299,39 @@ def test_cahmp_detached_feedback_carries_no_gradient_to_later_frames(detached):
         assert reaches is (own not in detached), (head, detached)
 
 
-def test_cahmp_first_frame_head_reads_out_frame_k1_alone():
-    """`first_frame_head`: frame K+1 is frame K plus its own layer's residual, which nothing
-    later adds to: changing that layer changes frame K+1 alone, and only frame K+1's error
-    reaches it (and not the shared layer)."""
+@pytest.mark.parametrize("readout", ["first", "later"])
+def test_cahmp_readout_layers_move_their_own_frames_alone(readout):
+    """`first_frame_head` (frame K+1) and `later_frame_head` (K+2 … K+10): a reported frame is
+    the pose the recurrence went on from at the step before plus its readout layer's residual,
+    which nothing adds to and nothing feeds back: shifting the layer moves its frames by the
+    shift and nothing else, and no other frame's error reaches it. The shared layer reaches
+    every frame after K+1 (through the poses the recurrence goes on from), not K+1."""
     torch.manual_seed(0)
-    model = CAHMP(CAHMPConfig(first_frame_head=True))
+    model = CAHMP(CAHMPConfig())
+    layer = model.first_head if readout == "first" else model.later_head
+    own = [0] if readout == "first" else list(range(1, 10))
+    others = [t for t in range(10) if t not in own]
     b = batch()
     out = run(model, b)
     with torch.no_grad():
-        model.first_head.bias.add_(0.01)
-        moved = run(model, b)["human"]
-    torch.testing.assert_close(moved[:, 1:], out["human"][:, 1:], atol=0, rtol=0)
-    torch.testing.assert_close(moved[:, 0] - out["human"][:, 0],
-                               torch.full_like(moved[:, 0], 0.01), atol=1e-6, rtol=0)  # fmt: skip
-    later = torch.autograd.grad(out["human"][:, 1:].sum(), model.first_head.weight,
-                                retain_graph=True, allow_unused=True)[0]  # fmt: skip
-    first = torch.autograd.grad(out["human"][:, 0].sum(), model.human_head.weight,
-                                allow_unused=True)[0]  # fmt: skip
-    assert all(g is None or not g.any() for g in (later, first))
-    assert CAHMP(CAHMPConfig(first_frame_head=False)).first_head is None
-
-
-def test_cahmp_later_frame_head_reads_out_frames_k2_on_alone():
-    """`later_frame_head`: each frame after K+1 is the pose the recurrence went on from at the
-    step before plus its own layer's residual: shifting that layer moves frames K+2 … K+10 by
-    the shift and nothing else (it feeds nothing back), and no later frame's error reaches the
-    residual a frame reports; the shared layer reaches every frame after K+1, not K+1."""
-    torch.manual_seed(0)
-    model = CAHMP(CAHMPConfig(later_frame_head=True))
-    b = batch()
-    out = run(model, b)
-    with torch.no_grad():
-        model.later_head.bias.add_(0.01)
+        layer.bias.add_(0.01)
         moved = run(model, b)
-    torch.testing.assert_close(moved["human"][:, 0], out["human"][:, 0], atol=0, rtol=0)
-    torch.testing.assert_close(moved["human"][:, 1:] - out["human"][:, 1:],
-                               torch.full_like(out["human"][:, 1:], 0.01), atol=1e-6, rtol=0)  # fmt: skip
+    shift = moved["human"] - out["human"]
+    torch.testing.assert_close(shift[:, own], torch.full_like(shift[:, own], 0.01), atol=1e-6,
+                               rtol=0)  # fmt: skip
+    assert (shift[:, others] == 0).all()
     torch.testing.assert_close(moved["delta"], out["delta"], atol=0, rtol=0)
-    frames = out["human"].unbind(1)
-    shared = [
-        torch.autograd.grad(f.sum(), model.human_head.weight, retain_graph=True, allow_unused=True)[
-            0
-        ]
-        for f in frames
-    ]
-    assert shared[0] is None or not shared[0].any()
-    assert all(g is not None and g.abs().max() > 0 for g in shared[1:])
-    assert CAHMP(CAHMPConfig(later_frame_head=False)).later_head is None
+
+    def grad(frames, weight):
+        g = torch.autograd.grad(out["human"][:, frames].sum(), weight, retain_graph=True,
+                                allow_unused=True)[0]  # fmt: skip
+        return 0.0 if g is None else float(g.abs().max())
+
+    assert grad(others, layer.weight) == 0.0
+    assert grad([0], model.human_head.weight) == 0.0
+    assert all(grad([t], model.human_head.weight) > 0 for t in range(1, 10))
+    off = CAHMP(CAHMPConfig(first_frame_head=False, later_frame_head=False))
+    assert off.first_head is None and off.later_head is None
 
 
 def test_small_enough_for_cpu_training():
