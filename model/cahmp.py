@@ -189,13 +189,10 @@ class CAHMP(nn.Module):
         self.attention = GraphAttention(d)
         self.context_rnn = nn.GRU(d, c.context_hidden, batch_first=True)
         self.motion_rnn = nn.GRU(human_in, c.motion_hidden, batch_first=True)
-        self.human_head = nn.Linear(c.motion_hidden + c.context_hidden, human_out)
-        self.first_head = (
-            nn.Linear(c.motion_hidden + c.context_hidden, human_out) if c.first_frame_head else None
-        )
-        self.later_head = (
-            nn.Linear(c.motion_hidden + c.context_hidden, human_out) if c.later_frame_head else None
-        )
+        state = c.motion_hidden + c.context_hidden  # what the human layers read: [m, s_h]
+        self.human_head = nn.Linear(state, human_out)
+        self.first_head = nn.Linear(state, human_out) if c.first_frame_head else None
+        self.later_head = nn.Linear(state, human_out) if c.later_frame_head else None
         self.object_head = nn.Linear(c.context_hidden, 6 + 1)  # Δ increment, moving logit
         self.human_scale = Standardise(human_in) if c.input_norm else None
         self.object_scale = Standardise(object_in) if c.input_norm else None
